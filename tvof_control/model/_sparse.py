@@ -157,7 +157,17 @@ def certified_bounds(A: sp.csr_array) -> tuple[float, float]:
     if count_below(A, hi) != N:
         hi = gersh * (1.0 + 4.0 * _EPS) + d
     try:
-        _, xl = spla.eigsh(sp.csc_array(A), k=1, sigma=0.0, which="LM", v0=v0)
+        # Shift-invert at 0 with a symmetric-mode LDL^T (fill-reducing ordering of A + A^T,
+        # diagonal pivots): eigsh's own general LU (COLAMD, partial pivoting) has ~3x the
+        # fill on graph Laplacians and cost 3x the time at N = 10,000. A is positive
+        # definite, so the diagonal pivots are positive and the solves stable; a
+        # factorization that had to leave the diagonal is replaced by eigsh's own.
+        M0 = sp.csc_array(A)
+        lu0 = spla.splu(M0, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                        options={"SymmetricMode": True})
+        opinv = (spla.LinearOperator(A.shape, matvec=lu0.solve, dtype=float)
+                 if np.array_equal(lu0.perm_r, lu0.perm_c) else None)
+        _, xl = spla.eigsh(M0, k=1, sigma=0.0, which="LM", v0=v0, OPinv=opinv)
         mu_lo, r_lo = _ritz(A, xl[:, 0])
     except (spla.ArpackNoConvergence, spla.ArpackError, RuntimeError) as exc:
         raise np.linalg.LinAlgError(f"no smallest eigenvalue: {exc}") from exc

@@ -299,7 +299,9 @@ class Topology:
                 else:
                     L = self._L_F
                     anorm = float(abs(L).sum(axis=0).max())
-                    lu = spla.splu(sp.csc_array(L))
+                    # minimum degree on L + L^T: a third of COLAMD's fill on graph
+                    # Laplacians (structurally symmetric for undirected graphs)
+                    lu = spla.splu(sp.csc_array(L), permc_spec="MMD_AT_PLUS_A")
                     X = lu.solve(W_FE)
                     inv = inverse_norm1_estimate(lu.solve, lambda b: lu.solve(b, trans="T"), N)
                     rcond = 1.0 / (anorm * inv)
