@@ -367,6 +367,47 @@ def test_hdot_shape_checked_at_every_call():
         F.hdot(1.0)
 
 
+def test_problem_followers_keep_the_users_names_and_signal_labels():
+    """The problem's StateSpace copies (built on first access from the validated matrices)
+    carry each user system's name and its own input/output/state labels; the labels reach
+    ProblemInfo (plots, to_timeresponse) without building the copies; defaults stay
+    python-control's."""
+    import control as ct
+
+    from tvof_control._repr import ProblemInfo
+    from tvof_control.model.problem import TVOFProblem
+
+    base = tv.examples.example1().problem
+    named = [ct.ss(d.A, d.B, d.C, 0, name=f"cart{i}", inputs=[f"a{j}" for j in range(d.m)],
+                   outputs=[f"p{j}" for j in range(d.p)], states=[f"s{j}" for j in range(d.n)])
+             if i % 2 == 0 else ct.ss(d.A, d.B, d.C, 0, name=f"plain{i}")
+             for i, d in enumerate(base.follower_data)]
+    pr = TVOFProblem(named, base.leaders, base.switching, base.delay, base.formation)
+    info = ProblemInfo.from_problem(pr)
+    assert pr._followers is None            # ProblemInfo read plain data, no copies built
+    assert info.follower_names[:2] == ("cart0", "plain1")
+    d0 = pr.follower_data[0]
+    assert info.output_labels[0] == tuple(f"p{j}" for j in range(d0.p))
+    assert info.output_labels[1] == tuple(f"y[{j}]" for j in range(d0.p))
+    assert info.input_labels[0] == tuple(f"a{j}" for j in range(d0.m))
+    assert info.state_labels[0] == tuple(f"s{j}" for j in range(pr.follower_data[0].n))
+    own = pr.followers
+    assert [o.name for o in own] == [s.name for s in named]
+    for o, s in zip(own, named, strict=True):
+        assert (o.input_labels, o.output_labels, o.state_labels) == (
+            s.input_labels, s.output_labels, s.state_labels)
+        assert o.output_index == s.output_index and o is not s
+        np.testing.assert_array_equal(o.A, s.A)
+    named[0].set_outputs([f"q{j}" for j in range(d0.p)])   # the user's system changes...
+    named[0].A[0, 0] = 99.0
+    assert pr.followers[0].output_labels == [f"p{j}" for j in range(d0.p)]   # ...not the copy
+    assert pr.followers[0].A[0, 0] != 99.0
+    assert own[0].output_index is not own[2].output_index     # own dicts per copy
+    # python-control's own signal-name lookups work on the copies
+    assert own[0].output_index["p1"] == 1
+    np.testing.assert_array_equal(own[0][1, 0].C, named[2][1, 0].C)
+
+
 def test_private_follower_copies_are_independent_and_cheap():
     """Followers of one type share a read-only template's matrices; each copy keeps its own
     name and signal-index dicts, and python-control's algebra still works on them."""

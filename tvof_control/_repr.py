@@ -117,9 +117,27 @@ def agent_names(problem: Any) -> tuple[tuple[str, ...], tuple[str, ...]]:
     if isinstance(problem, ProblemInfo):
         return problem.follower_names, problem.leader_names
     pr = _problem(problem)
-    fd, ld = default_agent_names(len(pr.followers), len(pr.leaders))
-    return (_unique([_given_name(s) for s in pr.followers], fd),
+    fd, ld = default_agent_names(len(pr.follower_data), len(pr.leaders))
+    return (_unique([_given_name(s) for s in _follower_meta(pr)], fd),
             _unique([_given_name(s) for s in pr.leaders], ld))
+
+
+class _Named:
+    """What _given_name and _labels read, from a problem's plain per-follower data."""
+
+    __slots__ = ("name", "input_labels", "output_labels", "state_labels")
+
+    def __init__(self, name: Any, labels: Any) -> None:
+        self.name = name
+        self.input_labels, self.output_labels, self.state_labels = labels or (None,) * 3
+
+
+def _follower_meta(pr: Any) -> list[Any]:
+    """The followers' names and labels without building their StateSpace copies."""
+    meta = getattr(pr, "_follower_meta", None)
+    if meta is None:
+        return list(pr.followers)
+    return [_Named(name, labels) for name, labels in meta()]
 
 
 def _problem(obj: Any) -> Any:
@@ -200,12 +218,10 @@ class ProblemInfo:
         pr = _problem(problem)
         fn, ln = agent_names(pr)
         fd = pr.follower_data
-        outs = tuple(_labels(s, "output_labels", d.p, "y") for s, d in zip(pr.followers, fd,
-                                                                           strict=True))
-        sts = tuple(_labels(s, "state_labels", d.n, "x") for s, d in zip(pr.followers, fd,
-                                                                         strict=True))
-        ins = tuple(_labels(s, "input_labels", d.m, "u") for s, d in zip(pr.followers, fd,
-                                                                         strict=True))
+        meta = _follower_meta(pr)
+        outs = tuple(_labels(s, "output_labels", d.p, "y") for s, d in zip(meta, fd, strict=True))
+        sts = tuple(_labels(s, "state_labels", d.n, "x") for s, d in zip(meta, fd, strict=True))
+        ins = tuple(_labels(s, "input_labels", d.m, "u") for s, d in zip(meta, fd, strict=True))
         q = int(np.shape(pr.S)[0])
         lsl = _labels(pr.leaders[0], "state_labels", q, "x")
         ident = all(d.C.shape == (d.n, d.n) and np.array_equal(d.C, np.eye(d.n)) for d in fd)

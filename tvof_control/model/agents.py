@@ -17,6 +17,7 @@ the matrix at fault.
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import math
 import threading
@@ -680,7 +681,7 @@ class LeaderData:
 
 
 def as_follower(sys: Any, index: int, *,
-                cache: dict[Any, bool] | None = None) -> tuple[ct.StateSpace, FollowerData]:
+                cache: dict[Any, Any] | None = None) -> tuple[ct.StateSpace, FollowerData]:
     """Validate follower ``index`` and return it with its read-only matrices.
 
     Checks: continuous time, no feedthrough (the model has ``y = C x``), real and finite
@@ -727,6 +728,67 @@ def as_follower(sys: Any, index: int, *,
     mode(s) with Re >= 0 at 1 (scale-invariant staircase test, relative rank threshold
     1e-09; PBH margin 0)
     """
+    data, meta = check_follower(sys, index, cache=cache)
+    return private_copy(data, meta, cache), data
+
+
+#: What a follower's StateSpace carries besides its matrices: its name (python-control's
+#: automatic ``sys[k]`` included) and its signal labels (inputs, outputs, states), None
+#: where they are python-control's defaults ``u[j]``, ``y[j]``, ``x[j]``.
+AgentMeta = tuple[str | None, tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]] | None]
+
+
+_INDEX_ATTRS = ("input_index", "output_index", "state_index")
+
+
+@functools.lru_cache(maxsize=256)
+def _default_labels(m: int, p: int, n: int) -> tuple[tuple[str, ...], ...]:
+    return (tuple(f"u[{j}]" for j in range(m)), tuple(f"y[{j}]" for j in range(p)),
+            tuple(f"x[{j}]" for j in range(n)))
+
+
+def _meta(sys: ct.StateSpace, m: int, p: int, n: int) -> AgentMeta:
+    """The name and (non-default) signal labels of a validated system, as plain data."""
+    # the signal-index dicts (label -> index, in order) that python-control's *_labels
+    # properties are built from: 1 us here against ~8 us through the properties
+    labels = tuple(tuple(getattr(sys, attr, None) or ()) for attr in _INDEX_ATTRS)
+    default = _default_labels(m, p, n)
+    if labels == default or tuple(len(v) for v in labels) != (m, p, n):
+        return getattr(sys, "name", None), None
+    return getattr(sys, "name", None), labels
+
+
+def check_follower(sys: Any, index: int, *,
+                   cache: dict[Any, Any] | None = None) -> tuple[FollowerData, AgentMeta]:
+    """:func:`as_follower` without the private copy: the validated read-only matrices and
+    the system's name and signal labels as plain data (what a problem keeps; it builds
+    its StateSpace copies from them when asked, see :func:`private_copy`).
+
+    Parameters
+    ----------
+    sys, index, cache
+        As in :func:`as_follower`.
+
+    Returns
+    -------
+    data : FollowerData
+    meta : (str or None, labels or None)
+        The name, and the (input, output, state) labels where they are not
+        python-control's defaults.
+
+    Raises
+    ------
+    ShapeError, AgentError
+        As :func:`as_follower`.
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> car = ct.ss([[0.0]], [[1.0]], [[1.0]], 0, name="car", inputs="v", outputs="pos")
+    >>> data, (name, labels) = check_follower(car, 0)
+    >>> data.label, name, labels
+    ("follower 0 ('car')", 'car', (('v',), ('pos',), ('x[0]',)))
+    """
     sys = _as_statespace(sys, f"follower {index}")
     label = _label("follower", index, sys)
     _check_continuous(sys, label)
@@ -756,37 +818,63 @@ def as_follower(sys: Any, index: int, *,
         A, B, C = _readonly(A), _readonly(B), _readonly(C)
         if cache is not None:
             cache[("arrays", *key)] = (A, B, C)
-    # A private copy: later changes to the user's StateSpace cannot reach the problem.
-    own = _private_copy(A, B, C, getattr(sys, "name", None),
-                        None if cache is None else cache, key)
-    return own, FollowerData(index, label, A, B, C, observable)
+    return FollowerData(index, label, A, B, C, observable), _meta(sys, m, C.shape[0], n)
 
 
-_INDEX_ATTRS = ("input_index", "output_index", "state_index")
-
-
-def _private_copy(A: np.ndarray, B: np.ndarray, C: np.ndarray, name: str | None,
-                  cache: dict[Any, Any] | None, key: Any) -> ct.StateSpace:
-    """``ct.ss(A, B, C, 0, name=name)``, at a tenth of the cost for repeated types.
+def private_copy(data: FollowerData, meta: AgentMeta,
+                 cache: dict[Any, Any] | None = None) -> ct.StateSpace:
+    """A python-control StateSpace of a validated follower: ``ct.ss(A, B, C, 0)`` with
+    the user's name and signal labels, its matrices the read-only arrays of ``data``.
 
     python-control's constructor costs ~20 us (signal-name processing); a swarm of
-    10,000 followers of a few types paid it once per follower. With a per-problem
-    ``cache``, one template per distinct (A, B, C) is built and each follower gets a
-    shallow copy of it (the matrices are the shared read-only arrays) with its own name
-    and its own signal-index dicts, which is what ``ct.ss`` would have produced.
+    10,000 followers of a few types paid it once per follower. With a ``cache`` dict,
+    one template per distinct set of arrays (followers of one type share them, see
+    :func:`check_follower`) is built and each follower gets a shallow copy of it with
+    its own name and its own signal-index dicts, which is what ``ct.ss`` would have
+    produced. Later changes to the user's system cannot reach the copy.
+
+    Parameters
+    ----------
+    data : FollowerData
+    meta : (str or None, labels or None)
+        From :func:`check_follower`.
+    cache : dict, optional
+        Templates per distinct (A, B, C) arrays, keyed by identity (the entry keeps
+        the arrays, so an id cannot be reused while the cache lives).
+
+    Returns
+    -------
+    control.StateSpace
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> car = ct.ss([[0.0]], [[1.0]], [[1.0]], 0, name="car", inputs="v", outputs="pos")
+    >>> own = private_copy(*check_follower(car, 0), cache={})
+    >>> own.name, own.input_labels, own.output_labels, own.A.flags.writeable
+    ('car', ['v'], ['pos'], False)
     """
+    A, B, C = data.A, data.B, data.C
+    name, labels = meta
     D = np.zeros((C.shape[0], B.shape[1]))
     if cache is None:
-        return ct.ss(A, B, C, D, name=name)
-    tkey = ("template", *key)
-    template = cache.get(tkey)
-    if template is None:
-        template = cache[tkey] = ct.ss(A, B, C, D)
+        if labels is None:
+            return ct.ss(A, B, C, D, name=name)
+        return ct.ss(A, B, C, D, name=name, inputs=list(labels[0]), outputs=list(labels[1]),
+                     states=list(labels[2]))
+    tkey = ("template", id(A), id(B), id(C))
+    hit = cache.get(tkey)
+    if hit is not None and hit[0] is A and hit[1] is B and hit[2] is C:
+        template = hit[3]
+    else:
+        template = ct.ss(A, B, C, D)
         for M in (template.A, template.B, template.C, template.D):
             M.setflags(write=False)  # shared by the copies: read-only, like FollowerData's
+        cache[tkey] = (A, B, C, template)   # the arrays kept: their ids stay theirs
     own = copy.copy(template)
-    for attr in _INDEX_ATTRS:
-        setattr(own, attr, dict(getattr(template, attr)))
+    for attr, lab in zip(_INDEX_ATTRS, labels or (None,) * 3, strict=True):
+        setattr(own, attr, dict(getattr(template, attr)) if lab is None
+                else {s: j for j, s in enumerate(lab)})
     for attr in ("params", "_current_params"):
         if isinstance(getattr(template, attr, None), dict):
             setattr(own, attr, dict(getattr(template, attr)))

@@ -17,9 +17,10 @@ from .agents import (
     LeaderData,
     ModeTest,
     _fmt_complex,
-    as_follower,
     as_leader,
+    check_follower,
     observability_test,
+    private_copy,
     unobservable_modes,
 )
 from .delay import Delay, DelayGroup, LinkDelays, delay_groups, plan_link_delays
@@ -226,8 +227,8 @@ class TVOFProblem:
     problem has N=2, M=2
     """
 
-    __slots__ = ("_followers", "_leaders", "_fdata", "_ldata", "_switching", "_delay",
-                 "_formation", "_S", "_U", "_plan", "_groups")
+    __slots__ = ("_followers", "_fmeta", "_leaders", "_fdata", "_ldata", "_switching",
+                 "_delay", "_formation", "_S", "_U", "_plan", "_groups")
 
     def __init__(self, followers: Sequence[ct.StateSpace], leaders: Sequence[ct.StateSpace],
                  switching: SwitchingSignal | Topology, delay: Delay | LinkDelays | float,
@@ -235,14 +236,14 @@ class TVOFProblem:
         followers, leaders = _validate.problem_args(followers, leaders)
         if isinstance(followers, ct.StateSpace) or isinstance(leaders, ct.StateSpace):
             raise ShapeError("followers and leaders must be sequences of StateSpace objects")
-        validated: dict[Any, bool] = {}
-        pairs = [as_follower(f, i, cache=validated) for i, f in enumerate(followers)]
+        validated: dict[Any, Any] = {}
+        pairs = [check_follower(f, i, cache=validated) for i, f in enumerate(followers)]
         lpairs = [as_leader(ld, k) for k, ld in enumerate(leaders)]
         if not pairs:
             raise ShapeError("a problem needs at least one follower")
         if not lpairs:
             raise ShapeError("a problem needs at least one leader")
-        fdata = tuple(d for _, d in pairs)
+        fdata = tuple(d for d, _ in pairs)
         ldata = tuple(d for _, d in lpairs)
         p = fdata[0].p
         for d in fdata[1:]:
@@ -289,7 +290,10 @@ class TVOFProblem:
         if formation.shape != (N, S.shape[0]):
             raise ShapeError(f"h(t) has shape {formation.shape}; expected (N, q) = "
                              f"({N}, {S.shape[0]})")
-        self._followers = tuple(s for s, _ in pairs)
+        # The StateSpace copies are built on first use (`followers`): N of them cost
+        # ~15 us each and ~7 GC-tracked containers, and the algorithm needs only fdata.
+        self._followers: tuple[ct.StateSpace, ...] | None = None
+        self._fmeta = tuple(m for _, m in pairs)
         self._leaders = tuple(s for s, _ in lpairs)
         self._fdata, self._ldata = fdata, ldata
         self._switching, self._delay, self._formation = switching, delay, formation
@@ -299,8 +303,22 @@ class TVOFProblem:
     # -- parts ------------------------------------------------------------------------------
     @property
     def followers(self) -> tuple[ct.StateSpace, ...]:
-        """The followers as python-control StateSpace objects (private copies)."""
+        """The followers as python-control StateSpace objects (private copies).
+
+        Built from the validated read-only matrices with the given systems' names and
+        signal labels on first access; later changes to the user's systems cannot
+        reach them.
+        """
+        if self._followers is None:
+            cache: dict[Any, Any] = {}
+            self._followers = tuple(private_copy(d, m, cache)
+                                    for d, m in zip(self._fdata, self._fmeta, strict=True))
         return self._followers
+
+    def _follower_meta(self) -> tuple[Any, ...]:
+        """Per follower (name, labels): the name the system had and its (input, output,
+        state) labels, None where python-control's defaults (see :func:`.check_follower`)."""
+        return self._fmeta
 
     @property
     def leaders(self) -> tuple[ct.StateSpace, ...]:

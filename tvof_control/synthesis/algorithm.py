@@ -652,9 +652,11 @@ class _Fingerprints:
 
 
 # Numbers per formation call (h and h' over a chunk of times) and per block of the
-# residual products (cache-sized): see _feasibility.
-_FEAS_CHUNK = 2**20
-_FEAS_BLOCK = 2**16
+# residual products: see _feasibility. Cache-sized (1 MB per array): the chunk's h, h'
+# and products stay in L2 and the allocator reuses their memory; 8 MB chunks cost fresh
+# pages and cache misses (N = 10,000 followers, 2001 samples: 1.02 -> 0.65 s).
+_FEAS_CHUNK = 2**17
+_FEAS_BLOCK = 2**17
 
 
 def _feasibility(pr: TVOFProblem, regs: list[RegulatorSolution],
@@ -662,11 +664,11 @@ def _feasibility(pr: TVOFProblem, regs: list[RegulatorSolution],
                  times: np.ndarray) -> list[FeasibilityResult]:
     """Condition (21) for every follower, grouped by (E, B_tilde), in chunks of time.
 
-    The formation is evaluated on at most ~2^20 numbers at a time, so memory does
-    not grow with N x T; each chunk is then worked through in cache-sized blocks of
-    time, one (E, B_tilde) group at a time (the group's h, h' gathered into a small
-    block: the same products on the same rows as one pass over the chunk, so the
-    residuals do not depend on the blocking).
+    The formation is evaluated on at most ~2^17 numbers at a time (at least one
+    sample), so memory does not grow with N x T; each chunk is worked through in
+    cache-sized blocks of time, one (E, B_tilde) group at a time (the group's h, h'
+    gathered into a small block: the same products on the same rows as one pass over
+    the chunk, so the residuals do not depend on the blocking).
     """
     N, q, ST = pr.N, pr.q, np.asarray(pr.S, float).T
     groups = _groups_of(regs, decomp)
@@ -871,12 +873,20 @@ def design(problem: TVOFProblem, K2: str | Sequence[Any] | np.ndarray = "place",
     # Followers of one type (same A, B, C) share every per-type result: large swarms are
     # drawn from few types, and place/lqr/regulator dominate design time otherwise.
     memo: dict[tuple[Any, ...], Any] = {}
+    by_id: dict[tuple[Any, ...], tuple[tuple[Any, ...], Any]] = {}
     fingerprint = _Fingerprints()
 
     def once(tag: str, arrays: Sequence[Any], fn: Any) -> Any:
+        # the very same argument objects as an earlier call: its result (nothing changes
+        # an argument during one design() call; the entry holds them, so ids stay theirs)
+        ik = (tag, *map(id, arrays))
+        hit = by_id.get(ik)
+        if hit is not None and all(a is b for a, b in zip(hit[0], arrays, strict=True)):
+            return hit[1]
         key = (tag, *(fingerprint(a) for a in arrays))
         if key not in memo:
             memo[key] = fn()
+        by_id[ik] = (tuple(arrays), memo[key])
         return memo[key]
 
     # Step 1: regulator equations.
