@@ -585,7 +585,7 @@ def _check_continuous(sys: ct.StateSpace, label: str) -> None:
             f"{label} is a discrete-time system (dt={dt}); the model is continuous-time")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)   # N of them: no per-instance dict
 class FollowerData:
     """Validated matrices of one follower (read-only arrays).
 

@@ -101,7 +101,7 @@ def input_decomposition(B: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     return B_hat, B_tilde
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)   # N of them: no per-instance dict
 class FeasibilityResult:
     """Formation feasibility (21) of one follower over a time window.
 
