@@ -792,62 +792,89 @@ def _runner(opts: RK4 | Adaptive, backend: str, max_steps: float) -> Callable[..
 
 
 # ----------------------------------------------------------------------------- results
+#: Numbers in one (times, N, max(q, p)) temporary of the output assembly (2 MiB): the
+#: outputs are assembled in blocks of output times, so that the temporaries (h, h', the
+#: drift, gathered states, products) stay cache-sized and are reused by the allocator
+#: instead of being mapped afresh (32 MB each at N = 10,000, T = 101); only the results
+#: are allocated whole.
+ASSEMBLY_NUMBERS = 2 ** 18
+
+
 def _assemble(cl: ClosedLoop, t: np.ndarray, xb: np.ndarray, zeta: np.ndarray, z: np.ndarray,
               stats: dict[str, Any]) -> Simulation:
     """Outputs, inputs and the errors of Theorem 2 (:doc:`/theory/algorithm`) at output times.
 
     ``xb`` (T, sum nb_i) holds the follower blocks side by side (``[x_i; xhat_i]`` for an
     output-feedback follower); per-follower quantities are computed per follower type
-    (equal matrices) in one product. A non-finite h(t) or h'(t) at an output time is a
-    SimulationError naming the follower, the entry, the time and (scenario files) the
-    expression.
+    (equal matrices) in one product, block of output times by block (at most
+    :data:`ASSEMBLY_NUMBERS` numbers per temporary, blocks of at least two times; every
+    entry is the same, bit for bit, as on all times at once). The inputs u_i and the
+    formation errors V_i are column blocks of two (T, sum m_i) and (T, sum n_i) arrays.
+    A non-finite h(t) or h'(t) at an output time is a SimulationError naming the
+    follower, the entry, the time and (scenario files) the expression.
     """
     pb = cl.problem
-    T, N = t.size, cl.N
-    h = np.asarray(pb.formation.h(t), dtype=float).reshape(T, N, cl.q)
-    hd = np.asarray(pb.formation.hdot(t), dtype=float).reshape(T, N, cl.q)
-    if not (np.isfinite(h).all() and np.isfinite(hd).all()):
-        bad = ~(np.isfinite(h).all(axis=(1, 2)) & np.isfinite(hd).all(axis=(1, 2)))
-        k = int(np.argmax(bad))
-        raise nonfinite_formation(pb.formation, float(t[k]), h[k], hd[k], "at an output time")
-    drift = (h.reshape(-1, cl.q) @ cl.S.T).reshape(h.shape) - hd   # r_i = G_i drift_i  (22)
+    T, N, q, p = t.size, cl.N, cl.q, cl.p
+    types, uoff, voff = _output_types(cl)
     zbar = np.einsum("k,tkq->tq", cl.beta, z)                    # sum_k beta_k z_k
+    y = np.empty((T, N, p))
+    e = np.empty((T, N, p))
+    oerr = np.empty((T, N, q))
+    U_all = np.empty((T, int(uoff[-1])))
+    V_all = np.empty((T, int(voff[-1])))
+
+    def mm(a: np.ndarray, M: np.ndarray) -> np.ndarray:     # (..., k) @ M.T as one GEMM
+        return (a.reshape(-1, a.shape[-1]) @ M.T).reshape(a.shape[:-1] + (M.shape[0],))
+
+    # blocks of at least 2 times (T >= 2): a product with a single row takes another BLAS
+    # path (gemv), which would change the last bits of a follower type of one follower
+    nblk = max(1, T // max(2, ASSEMBLY_NUMBERS // max(1, N * max(q, p))))
+    bounds = (np.arange(nblk + 1) * T) // nblk
+    for a, b in zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True):
+        tb, nt = t[a:b], b - a
+        h = np.asarray(pb.formation.h(tb), dtype=float).reshape(nt, N, q)
+        hd = np.asarray(pb.formation.hdot(tb), dtype=float).reshape(nt, N, q)
+        if not (np.isfinite(h).all() and np.isfinite(hd).all()):
+            bad = ~(np.isfinite(h).all(axis=(1, 2)) & np.isfinite(hd).all(axis=(1, 2)))
+            k = int(np.argmax(bad))
+            raise nonfinite_formation(pb.formation, float(tb[k]), h[k], hd[k],
+                                      "at an output time")
+        drift = mm(h, cl.S) - hd                                  # r_i = G_i drift_i  (22)
+        zb = zbar[a:b]
+        for idx, C, K2, K3, E, Gr, of, cols, ecols, ucols, vcols in types:
+            xg = xb[a:b, cols].reshape(nt, idx.size, -1)          # (nt, G, n)
+            xe = xb[a:b, ecols].reshape(nt, idx.size, -1) if of else xg
+            hg = h[:, idx]
+            y[a:b, idx] = mm(xg, C)
+            ug = mm(xe, K2) + mm(zeta[a:b, idx] + hg, K3) + mm(drift[:, idx], Gr)
+            U_all[a:b, ucols] = ug.reshape(nt, -1)
+            V_all[a:b, vcols] = (xg - mm(zb[:, None, :] + hg, E)).reshape(nt, -1)
+        e[a:b] = y[a:b] - mm(h, cl.U) - (zb @ cl.U.T)[:, None, :]
+        np.subtract(zeta[a:b], zb[:, None, :], out=oerr[a:b])
     off = np.concatenate([[0], np.cumsum(cl.nb)]).astype(int)
     x = [xb[:, off[i]:off[i] + cl.n[i]] for i in range(N)]
     xhat = [xb[:, off[i] + cl.n[i]:off[i + 1]] if cl.output_feedback[i] else x[i]
             for i in range(N)]
-    y = np.empty((T, N, cl.p))
-    u: list[np.ndarray] = [np.empty(0)] * N
-    V: list[np.ndarray] = [np.empty(0)] * N
-    def mm(a: np.ndarray, M: np.ndarray) -> np.ndarray:     # (..., k) @ M.T as one GEMM
-        return (a.reshape(-1, a.shape[-1]) @ M.T).reshape(a.shape[:-1] + (M.shape[0],))
-
-    for idx, C, K2, K3, E, Gr, of, cols, ecols in _output_types(cl):
-        xg = xb[:, cols].reshape(T, idx.size, -1)                 # (T, G, n)
-        xe = xb[:, ecols].reshape(T, idx.size, -1) if of else xg
-        hg = h[:, idx]
-        y[:, idx] = mm(xg, C)
-        ug = mm(xe, K2) + mm(zeta[:, idx] + hg, K3) + mm(drift[:, idx], Gr)
-        Vg = xg - mm(zbar[:, None, :] + hg, E)
-        for c, i in enumerate(idx):
-            u[i], V[i] = ug[:, c], Vg[:, c]
+    u = [U_all[:, uoff[i]:uoff[i + 1]] for i in range(N)]
+    V = [V_all[:, voff[i]:voff[i + 1]] for i in range(N)]
     yl = z @ cl.U.T
-    e = y - (h.reshape(-1, cl.q) @ cl.U.T).reshape(T, N, -1) - (zbar @ cl.U.T)[:, None, :]
     info = cl.__dict__.get("_problem_info")       # names and read-only matrices: per loop
     if info is None:
         info = cl._problem_info = ProblemInfo.from_problem(pb)
     return Simulation(
         t=t, y=y, x=x, u=u, zeta=zeta, z=z,
         topology=np.asarray(pb.switching.index_at(t), dtype=np.intp).reshape(T),
-        observer_error=zeta - zbar[:, None, :], formation_error=V, tracking_error=e,
+        observer_error=oerr, formation_error=V, tracking_error=e,
         leader_outputs=yl, stats=stats, problem_info=info,
         xhat=xhat if any(cl.output_feedback) else None,
     )
 
 
-def _output_types(cl: ClosedLoop) -> list[tuple[Any, ...]]:
-    """Followers with equal (C, K2, K3, E, Gr) and feedback kind:
-    (indices, C, K2, K3, E, Gr, output_feedback, x columns of xb, xhat columns of xb)."""
+def _output_types(cl: ClosedLoop) -> tuple[list[tuple[Any, ...]], np.ndarray, np.ndarray]:
+    """Followers with equal (C, K2, K3, E, Gr) and feedback kind: a list of (indices, C,
+    K2, K3, E, Gr, output_feedback, x columns of xb, xhat columns of xb, u_i columns of
+    the stacked inputs, V_i columns of the stacked formation errors), and the offsets of
+    u_i (sum m_i + 1) and V_i (sum n_i + 1) in those stacks."""
     cached = getattr(cl, "_output_types", None)
     if cached is not None:
         return cached
@@ -863,12 +890,16 @@ def _output_types(cl: ClosedLoop) -> list[tuple[Any, ...]]:
         key += b"|of" if cl.output_feedback[i] else b"|sf"
         groups.setdefault(key, []).append(i)
     off = np.concatenate([[0], np.cumsum(cl.nb)]).astype(np.int64)
+    uoff = np.concatenate([[0], np.cumsum([k.shape[0] for k in cl.K2])]).astype(np.int64)
+    voff = np.concatenate([[0], np.cumsum(cl.n)]).astype(np.int64)
     out = []
     for v in groups.values():
         idx = np.array(v)
-        n = cl.n[v[0]]
+        n, m = cl.n[v[0]], cl.K2[v[0]].shape[0]
         cols = (off[idx][:, None] + np.arange(n)).reshape(-1)          # x_i columns of xb
         ecols = cols + n if cl.output_feedback[v[0]] else cols          # xhat_i columns
-        out.append((idx, *mats[v[0]], cl.output_feedback[v[0]], cols, ecols))
-    cl._output_types = out
-    return out
+        ucols = (uoff[idx][:, None] + np.arange(m)).reshape(-1)
+        vcols = (voff[idx][:, None] + np.arange(n)).reshape(-1)
+        out.append((idx, *mats[v[0]], cl.output_feedback[v[0]], cols, ecols, ucols, vcols))
+    cl._output_types = (out, uoff, voff)
+    return cl._output_types
