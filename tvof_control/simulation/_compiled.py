@@ -35,13 +35,14 @@ from .kernels import kernels
 
 __all__ = ["run_rk4_compiled", "raise_status"]
 
-#: Numbers (float64) per call of the user's formation h, h' in the compiled RK4 driver
-#: (2 MiB, about an L2 cache): a chunk's stage times are evaluated in blocks of at most
-#: this many output numbers, copied into two per-run buffers of shape (2 chunk + 1, N, q)
-#: that every chunk reuses. One call per chunk returned, at N = 10,000, a fresh 41 MB array
-#: (129 x 10,000 x 4) that the C allocator maps and the OS zeroes for every chunk
-#: (~53,000 page faults, 0.7-1 s of system time per 50 s run).
-FORMATION_BLOCK = 2 ** 18
+#: Numbers (float64) per call of the user's formation h, h' in the compiled RK4 driver (8
+#: MiB): a chunk whose stage times x N x q exceed it is evaluated in blocks of at most this
+#: many output numbers, copied into two per-run buffers of shape (2 chunk + 1, N, q) that
+#: every chunk reuses; smaller chunks (large_scenario up to N ~ 2000 at the default chunk
+#: lengths) make one call and use its arrays as they are. One call per chunk returned, at
+#: N = 10,000, a fresh 41 MB array (129 x 10,000 x 4) that the C allocator maps and the OS
+#: zeroes for every chunk (~53,000 page faults, 0.7-1 s of system time per 50 s run).
+FORMATION_BLOCK = 2 ** 20
 
 
 def raise_status(status: np.ndarray, pk: PackedLoop, times: np.ndarray,
@@ -109,10 +110,10 @@ def run_rk4_compiled(cl: ClosedLoop, t_final: float, x0: list[np.ndarray], z0: n
     te_pos, g0 = 0, 0
     T = t_eval.size
     fm = pb.formation
-    kmax = min(chunk, sum(int(s[2]) for s in segs))
-    hf_buf = np.empty((2 * kmax + 1, N, q))           # h, h' at a chunk's stage times
-    hd_buf = np.empty((2 * kmax + 1, N, q))
-    fblk = max(1, FORMATION_BLOCK // max(1, N * q))
+    fblk = max(1, FORMATION_BLOCK // max(1, N * q))    # stage times per formation call
+    pmax = 2 * min(chunk, sum(int(s[2]) for s in segs)) + 1
+    if pmax > fblk:                                    # h, h' at a chunk's stage times
+        hf_buf, hd_buf = np.empty((pmax, N, q)), np.empty((pmax, N, q))
 
     def prepare(t0: np.ndarray, hs: np.ndarray, top: np.ndarray, t1: float) -> Any:
         """The O(steps) bookkeeping of one chunk (raises TVOFError on a bad delay,
@@ -164,11 +165,15 @@ def run_rk4_compiled(cl: ClosedLoop, t_final: float, x0: list[np.ndarray], z0: n
             arow = np.zeros((ngrp, 1, 3, 4), dtype=np.int64)
             aw = np.zeros((ngrp, 1, 3, 4))
             winn = np.zeros((ngrp, 1, 3, 4))
-        hf, hd = hf_buf[:P], hd_buf[:P]
-        for a in range(0, P, fblk):
-            b = min(P, a + fblk)
-            hf[a:b] = np.asarray(fm.h(pts[a:b])).reshape(b - a, N, q)
-            hd[a:b] = np.asarray(fm.hdot(pts[a:b])).reshape(b - a, N, q)
+        if P <= fblk:                                  # one call, its arrays as they are
+            hf = np.ascontiguousarray(fm.h(pts), dtype=float).reshape(P, N, q)
+            hd = np.ascontiguousarray(fm.hdot(pts), dtype=float).reshape(P, N, q)
+        else:
+            hf, hd = hf_buf[:P], hd_buf[:P]
+            for a in range(0, P, fblk):
+                b = min(P, a + fblk)
+                hf[a:b] = np.asarray(fm.h(pts[a:b])).reshape(b - a, N, q)
+                hd[a:b] = np.asarray(fm.hdot(pts[a:b])).reshape(b - a, N, q)
         te_stop = int(np.searchsorted(t_eval, pts[-1], side="right"))
         te = t_eval[te_pos:te_stop]
         kk = np.clip(np.searchsorted(t0, te, side="right") - 1, 0, K - 1).astype(np.int64)
@@ -220,7 +225,7 @@ def run_rk4_compiled(cl: ClosedLoop, t_final: float, x0: list[np.ndarray], z0: n
             stats.steps += K
             g0 += K
             # free this chunk's arrays before the next chunk builds its own (peak: one chunk)
-            del srow, sw, spre, zl, out_z, out_x, inside, arow, aw, winn, pre_arr
+            del srow, sw, spre, zl, hf, hd, out_z, out_x, inside, arow, aw, winn, pre_arr
             if progress is not None:
                 progress.update(float(t1 - t0[0]))
     if te_pos < T:
