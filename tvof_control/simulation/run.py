@@ -792,12 +792,12 @@ def _runner(opts: RK4 | Adaptive, backend: str, max_steps: float) -> Callable[..
 
 
 # ----------------------------------------------------------------------------- results
-#: Numbers in one (times, N, max(q, p)) temporary of the output assembly (2 MiB): the
+#: Numbers in one (times, N, max(q, p)) temporary of the output assembly (1 MiB): the
 #: outputs are assembled in blocks of output times, so that the temporaries (h, h', the
 #: drift, gathered states, products) stay cache-sized and are reused by the allocator
 #: instead of being mapped afresh (32 MB each at N = 10,000, T = 101); only the results
 #: are allocated whole.
-ASSEMBLY_NUMBERS = 2 ** 18
+ASSEMBLY_NUMBERS = 2 ** 17
 
 
 def _assemble(cl: ClosedLoop, t: np.ndarray, xb: np.ndarray, zeta: np.ndarray, z: np.ndarray,
