@@ -1,7 +1,9 @@
 """The formation in the simulator (issue 11): h(t) and h'(t) are evaluated once per chunk of
-steps for all stage times and followers in one vectorized call (the compensation r(t) of
-(22) is formed in the kernel from them), and a formation given as a per-time Python callable
-(``vectorized=False``) gives the same trajectories on both backends."""
+steps for all stage times and followers in one vectorized call (chunks above
+``_compiled.FORMATION_BLOCK`` numbers in blocks: ``test_simulation_blocks.py``; the
+compensation r(t) of (22) is formed in the kernel from them), and a formation given as a
+per-time Python callable (``vectorized=False``) gives the same trajectories on both
+backends."""
 
 from __future__ import annotations
 

@@ -4,7 +4,8 @@ The driver does the O(steps) bookkeeping in numpy, once per chunk of steps: the
 grid, the delayed sample times of every delay group and where they fall in the
 ring (Hermite rows and weights), the leaders at those times (exact), the
 formation h(t), h'(t) at every stage time for all followers (one vectorized
-call), the output schedule. The kernel does all the O(N) work, step by step.
+call, or blocks of :data:`FORMATION_BLOCK` numbers into reused buffers for large N q),
+the output schedule. The kernel does all the O(N) work, step by step.
 """
 
 from __future__ import annotations
