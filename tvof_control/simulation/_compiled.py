@@ -4,7 +4,8 @@ The driver does the O(steps) bookkeeping in numpy, once per chunk of steps: the
 grid, the delayed sample times of every delay group and where they fall in the
 ring (Hermite rows and weights), the leaders at those times (exact), the
 formation h(t), h'(t) at every stage time for all followers (one vectorized
-call), the output schedule. The kernel does all the O(N) work, step by step.
+call, or blocks of :data:`FORMATION_BLOCK` numbers into reused buffers for large N q),
+the output schedule. The kernel does all the O(N) work, step by step.
 """
 
 from __future__ import annotations
@@ -34,6 +35,15 @@ from .integrators import (
 from .kernels import kernels
 
 __all__ = ["run_rk4_compiled", "raise_status"]
+
+#: Numbers (float64) per call of the user's formation h, h' in the compiled RK4 driver (8
+#: MiB): a chunk whose stage times x N x q exceed it is evaluated in blocks of at most this
+#: many output numbers, copied into two per-run buffers of shape (2 chunk + 1, N, q) that
+#: every chunk reuses; smaller chunks (large_scenario up to N ~ 2000 at the default chunk
+#: lengths) make one call and use its arrays as they are. One call per chunk returned, at
+#: N = 10,000, a fresh 41 MB array (129 x 10,000 x 4) that the C allocator maps and the OS
+#: zeroes for every chunk (~53,000 page faults, 0.7-1 s of system time per 50 s run).
+FORMATION_BLOCK = 2 ** 20
 
 
 def raise_status(status: np.ndarray, pk: PackedLoop, times: np.ndarray,
@@ -101,6 +111,10 @@ def run_rk4_compiled(cl: ClosedLoop, t_final: float, x0: list[np.ndarray], z0: n
     te_pos, g0 = 0, 0
     T = t_eval.size
     fm = pb.formation
+    fblk = max(1, FORMATION_BLOCK // max(1, N * q))    # stage times per formation call
+    pmax = 2 * min(chunk, sum(int(s[2]) for s in segs)) + 1
+    if pmax > fblk:                                    # h, h' at a chunk's stage times
+        hf_buf, hd_buf = np.empty((pmax, N, q)), np.empty((pmax, N, q))
 
     def prepare(t0: np.ndarray, hs: np.ndarray, top: np.ndarray, t1: float) -> Any:
         """The O(steps) bookkeeping of one chunk (raises TVOFError on a bad delay,
@@ -152,8 +166,15 @@ def run_rk4_compiled(cl: ClosedLoop, t_final: float, x0: list[np.ndarray], z0: n
             arow = np.zeros((ngrp, 1, 3, 4), dtype=np.int64)
             aw = np.zeros((ngrp, 1, 3, 4))
             winn = np.zeros((ngrp, 1, 3, 4))
-        hf = np.ascontiguousarray(fm.h(pts), dtype=float).reshape(P, N, q)
-        hd = np.ascontiguousarray(fm.hdot(pts), dtype=float).reshape(P, N, q)
+        if P <= fblk:                                  # one call, its arrays as they are
+            hf = np.ascontiguousarray(fm.h(pts), dtype=float).reshape(P, N, q)
+            hd = np.ascontiguousarray(fm.hdot(pts), dtype=float).reshape(P, N, q)
+        else:
+            hf, hd = hf_buf[:P], hd_buf[:P]
+            for a in range(0, P, fblk):
+                b = min(P, a + fblk)
+                hf[a:b] = np.asarray(fm.h(pts[a:b])).reshape(b - a, N, q)
+                hd[a:b] = np.asarray(fm.hdot(pts[a:b])).reshape(b - a, N, q)
         te_stop = int(np.searchsorted(t_eval, pts[-1], side="right"))
         te = t_eval[te_pos:te_stop]
         kk = np.clip(np.searchsorted(t0, te, side="right") - 1, 0, K - 1).astype(np.int64)
