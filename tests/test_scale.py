@@ -88,8 +88,8 @@ def _decaying_problem():
 
 
 def test_feasibility_blocking_and_grouping_do_not_change_the_result(monkeypatch):
-    """_feasibility in one block and in tiny chunks / blocks (many formation calls, one
-    sample per block) gives the same numbers, and agrees with the per-follower check
+    """_feasibility in one chunk and in tiny chunks (many formation calls, down to one
+    sample per call) gives the same numbers, and agrees with the per-follower check
     formation_feasibility (an independent path: one follower's samples at a time)."""
     import dataclasses
 
@@ -107,11 +107,11 @@ def test_feasibility_blocking_and_grouping_do_not_change_the_result(monkeypatch)
     times = np.linspace(0.0, 20.0, 2001)
     with pytest.warns(FeasibilityWarning):
         one = alg._feasibility(pr, regs, decomp, times)
-    monkeypatch.setattr(alg, "_FEAS_CHUNK", 7 * pr.N * pr.q)    # 7 samples per call
-    monkeypatch.setattr(alg, "_FEAS_BLOCK", 1)                  # one sample per block
-    with pytest.warns(FeasibilityWarning):
-        tiny = alg._feasibility(pr, regs, decomp, times)
-    assert [dataclasses.astuple(r) for r in one] == [dataclasses.astuple(r) for r in tiny]
+    for per_call in (7, 1):                      # samples per formation call (2001 = 7k + 6)
+        monkeypatch.setattr(alg, "_FEAS_CHUNK", per_call * pr.N * pr.q)
+        with pytest.warns(FeasibilityWarning):
+            tiny = alg._feasibility(pr, regs, decomp, times)
+        assert [dataclasses.astuple(r) for r in one] == [dataclasses.astuple(r) for r in tiny]
     status = {r.status for r in one}
     assert status == {"holds", "decays"}                     # both outcomes are exercised
     H, HD = pr.formation.h(times), pr.formation.hdot(times)

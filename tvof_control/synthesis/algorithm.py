@@ -651,12 +651,11 @@ class _Fingerprints:
         return hit[1]
 
 
-# Numbers per formation call (h and h' over a chunk of times) and per block of the
-# residual products: see _feasibility. Cache-sized (1 MB per array): the chunk's h, h'
-# and products stay in L2 and the allocator reuses their memory; 8 MB chunks cost fresh
-# pages and cache misses (N = 10,000 followers, 2001 samples: 1.02 -> 0.65 s).
+# Numbers per formation call (h and h' over a chunk of times): see _feasibility.
+# Cache-sized (1 MB per array): the chunk's h, h' and products stay in L2 and the
+# allocator reuses their memory; 8 MB chunks cost fresh pages and cache misses
+# (N = 10,000 followers, 2001 samples: 1.02 -> 0.65 s).
 _FEAS_CHUNK = 2**17
-_FEAS_BLOCK = 2**17
 
 
 def _feasibility(pr: TVOFProblem, regs: list[RegulatorSolution],
@@ -665,10 +664,10 @@ def _feasibility(pr: TVOFProblem, regs: list[RegulatorSolution],
     """Condition (21) for every follower, grouped by (E, B_tilde), in chunks of time.
 
     The formation is evaluated on at most ~2^17 numbers at a time (at least one
-    sample), so memory does not grow with N x T; each chunk is worked through in
-    cache-sized blocks of time, one (E, B_tilde) group at a time (the group's h, h'
-    gathered into a small block: the same products on the same rows as one pass over
-    the chunk, so the residuals do not depend on the blocking).
+    sample), so memory does not grow with N x T and a chunk stays in cache; each chunk
+    is worked through one (E, B_tilde) group at a time (the group's S h - h' gathered:
+    the same products on the same rows whatever the chunking, so the residuals do not
+    depend on it).
     """
     N, q, ST = pr.N, pr.q, np.asarray(pr.S, float).T
     groups = _groups_of(regs, decomp)
@@ -677,22 +676,19 @@ def _feasibility(pr: TVOFProblem, regs: list[RegulatorSolution],
     bounds = np.cumsum([0] + [v.size for v in idx])
     acc = FeasibilityAccumulator(N, (float(times[0]), float(times[-1])), followers=order)
     chunk = max(1, _FEAS_CHUNK // (N * q))      # samples per formation call
-    sub = max(1, _FEAS_BLOCK // (N * q))        # samples per block (~0.5 MB per array)
     res = np.empty((chunk, N))
     drift = np.empty((chunk, N))
     for a in range(0, times.size, chunk):
         tc = times[a:a + chunk]
-        h, hd = pr.formation.h(tc), pr.formation.hdot(tc)
         c = tc.size
-        for b in range(0, c, sub):
-            # S h - h' is shared by every follower: once per block, then one gather per group
-            Dh = np.asarray(h[b:b + sub], float) @ ST - np.asarray(hd[b:b + sub], float)
-            rows = slice(b, min(b + sub, c))
-            for g, ig in enumerate(idx):
-                i0 = int(ig[0])
-                blk = slice(bounds[g], bounds[g + 1])
-                res[rows, blk], drift[rows, blk] = drift_residuals(
-                    regs[i0].E, decomp[i0][1], np.take(Dh, ig, axis=1))
+        # S h - h' is shared by every follower: once per chunk, then one gather per group
+        Dh = (np.asarray(pr.formation.h(tc), float) @ ST
+              - np.asarray(pr.formation.hdot(tc), float))
+        for g, ig in enumerate(idx):
+            i0 = int(ig[0])
+            blk = slice(bounds[g], bounds[g + 1])
+            res[:c, blk], drift[:c, blk] = drift_residuals(
+                regs[i0].E, decomp[i0][1], np.take(Dh, ig, axis=1))
         acc.add(tc, res[:c], drift[:c])
     out = acc.results(stacklevel=4)  # warnings at design()'s caller
     back = [None] * N
