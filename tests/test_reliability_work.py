@@ -12,6 +12,8 @@ from tvof_control.analysis.bracket import delay_bracket_system
 from tvof_control.errors import GainError, LMIOptionError, ShapeError, TopologyError, TVOFError
 from tvof_control.lmi import max_certified_delay, max_certified_delay_system
 from tvof_control.lmi.estimates import search_estimate
+from tvof_control.lmi.network import certify_network
+from tvof_control.lmi.network_synthesis import network_observer_gain
 from tvof_control.model.topology import Topology
 from tvof_control.spectral import (
     group_delay_margin,
@@ -205,3 +207,25 @@ def test_link_delays_are_real_numbers():
         network_spectral_abscissa([[0.0]], [[1.0]], W_F, W_FE, strings, TAU_E)
     with pytest.raises(ShapeError, match="tau_E must be real numbers.*complex"):
         network_spectral_abscissa([[0.0]], [[1.0]], W_F, W_FE, TAU_F, [0.1j, 0, 0])
+
+
+# --------------------------------------------------------------------------- solver names
+_S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+_LA = np.array([[1.0, 0.0], [-1.0, 1.0]])
+_LB = np.array([[1.0, -1.0], [0.0, 1.0]])
+
+
+@pytest.mark.parametrize("solver", ["NOPE", 3, "", "ipm-not"])
+def test_network_entry_points_refuse_an_unknown_solver_before_solving(solver):
+    """An unknown solver name is an option error naming the solver, not an "infeasible
+    topology" (before the check, every structure's solve failed and the failures were
+    reported as infeasibility)."""
+    with pytest.raises(LMIOptionError, match="solver"):
+        certify_network(_S, 0.5 * np.eye(2), [[_LA], [_LB]], [0.2], [0.1], solver=solver)
+    with pytest.raises(LMIOptionError, match="solver"):
+        network_observer_gain(_S, [[_LA], [_LB]], [0.2], [0.1], solver=solver)
+
+
+def test_network_solver_names_are_case_blind_and_still_certify():
+    c = certify_network(_S, 0.5 * np.eye(2), [[_LA], [_LB]], [0.2], [0.1], solver="clarabel")
+    assert c.feasible and c.worst_exact_abscissa < 0

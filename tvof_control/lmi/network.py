@@ -84,6 +84,7 @@ from .network_blocks import (
     _affine_blocks,
     _check_groups_delays,
     _check_method,
+    _check_solver,
     _check_structure,
     _check_topologies,
     _ipm_max_t,
@@ -623,6 +624,7 @@ def certify_network(
     """
     t0 = time.perf_counter()
     method = _check_method(method)
+    solver = _check_solver(solver)
     S = check_square(S, "S")
     K1 = check_square(K1, "K1", S.shape[0])
     Ls = _check_topologies(topologies_groups)

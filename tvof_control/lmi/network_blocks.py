@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import LMIError, ShapeError
 from .blocks import sym
-from .core import SYNTHESIS_OPTIONS, check_delay, solve
+from .core import SYNTHESIS_OPTIONS, check_delay, check_solver, solve
 
 _METHODS = ("jensen", "wirtinger")
 
@@ -67,6 +67,15 @@ def _use_ipm(solver: str | None) -> bool:
                            "solver name such as 'CLARABEL' or 'SCS'")
         return True
     return solver is None and _have_cvxopt()
+
+
+def _check_solver(solver: Any) -> str | None:
+    """``solver`` of the network entry points: None, ``"ipm"`` or an installed cvxpy SDP
+    solver, checked before any LMI is built (an unknown name would otherwise make every
+    structure's solve fail and be reported as an infeasible topology)."""
+    if isinstance(solver, str) and solver.lower() == IPM:
+        return IPM
+    return check_solver(solver)
 
 
 def _default_solvers() -> list[str]:

@@ -32,6 +32,7 @@ from .network_blocks import (
     _Blocks,
     _check_groups_delays,
     _check_method,
+    _check_solver,
     _check_structure,
     _check_topologies,
     _ipm_max_t,
@@ -364,6 +365,7 @@ def network_observer_gain(
     """
     t_start = time.perf_counter()
     method = _check_method(method)
+    solver = _check_solver(solver)
     S = check_square(S, "S")
     Ls = _check_topologies(topologies_groups)
     sig, dl = _check_groups_delays(sigmas, deltas, Ls.shape[1])
