@@ -138,11 +138,13 @@ def test_solver_that_prints_is_silenced(capfd, monkeypatch):
 # ------------------------------------------------ LMIOptions: design()'s typed lmi_options
 
 
-def test_lmi_options_fields_are_the_options_of_observer_gain_then_structure():
+def test_lmi_options_fields_are_the_options_of_observer_gain_then_structure_then_run():
     import inspect
 
     params = list(inspect.signature(lmi.observer_gain).parameters)[4:]
-    assert lmi.LMIOptions.names() == (*params, "structure")
+    # observer_gain's keywords, the network LMI's own, then the time limit and progress
+    # reports of the whole synthesis (run options, tests/test_time_limit.py)
+    assert lmi.LMIOptions.names() == (*params, "structure", "max_seconds", "progress")
     assert tv.LMIOptions is lmi.LMIOptions
 
 

@@ -16,6 +16,7 @@ __all__ = [
     "ResourceError",
     "ProblemClassError",
     "LMISizeError",
+    "LMITimeLimitError",
     "ShapeError",
     "AgentError",
     "TopologyError",
@@ -201,6 +202,13 @@ class ResourceError(TVOFError):
 
 class LMISizeError(ResourceError, LMIError):
     """An LMI too large for the memory budget (see :class:`ResourceError`)."""
+
+
+class LMITimeLimitError(ResourceError, LMIError):
+    """An LMI solve or search ran past its time limit (``max_seconds`` of ``design``'s
+    ``lmi_options`` or :func:`tvof_control.lmi.time_limit`). The message says what was
+    being solved, what had been tried and how long it ran; nothing partial is returned
+    as a result."""
 
 
 class LMIOptionError(LMIError, ValueError):

@@ -78,6 +78,7 @@ from typing import Any
 
 from ..errors import LMIError, LMIInfeasibleError, LMIOptionError, ShapeError  # noqa: F401
 from ..model.delay import check_delay_bounds  # noqa: F401 - the old module's names
+from ..utils.time_limit import SolveProgress, time_limit
 from .blocks import (  # noqa: F401 - the old module's names
     LYAPUNOV,
     MAX_ORDER,
@@ -132,6 +133,9 @@ __all__ = [
     "NetworkMargin",
     "network_stability",
     "STRUCTURES",
+    # time limits and progress reports of every solve (tvof_control.lmi.time_limit)
+    "SolveProgress",
+    "time_limit",
 ]
 
 try:

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import LMIError, LMIOptionError, ShapeError
 from ..model.delay import check_delay_bounds
+from ..utils.time_limit import check_time, solver_time_options
 from ..utils.validate import real_number
 from .blocks import MAX_ORDER, METHODS, method_order
 from .budget import solvers_within_budget
@@ -238,10 +239,12 @@ def solve(problem: cp.Problem, solver: str | None,
     used = order[0]
     for s in order:
         used = s
+        check_time(f"the {s} solve")
         try:
             with warnings.catch_warnings(), silenced():
                 warnings.simplefilter("ignore")
-                problem.solve(solver=s, verbose=False, **options.get(s, {}))
+                problem.solve(solver=s, verbose=False,
+                              **solver_time_options(s, options.get(s, {})))
             status = str(problem.status)
         except cp.error.SolverError as exc:
             status = f"solver error: {exc}"
@@ -254,6 +257,7 @@ def solve(problem: cp.Problem, solver: str | None,
                            "rescale the problem (e.g. time in other units)") from None
         if status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE, cp.INFEASIBLE, cp.UNBOUNDED):
             break
+        check_time(f"the {s} solve (status {status})")  # a solver stopped by its time limit
     return str(used), status
 
 

@@ -10,6 +10,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..errors import LMIError, ShapeError
+from ..utils.time_limit import check_time
 from .blocks import sym
 from .core import SYNTHESIS_OPTIONS, check_delay, check_solver, solve
 
@@ -574,6 +575,7 @@ def _ipm_max_t(blocks, *, options: dict | None = None):
     c[-1] = -1.0
 
     def kktsolver(W):
+        check_time("the interior point (network LMI)")  # once per iteration
         rti = [np.array(r) for r in W["rti"]]
         H = np.zeros((m + 1, m + 1))
         for groups, R in zip(supports, rti, strict=True):

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..errors import LMIError, LMIInfeasibleError, LMISizeError
 from ..spectral import UnstableAtZeroDelayError, group_delay_margin
+from ..utils.time_limit import report_progress
 from .blocks import RTOL
 from .blocks import numpy_margins as _numpy_margins
 from .core import EPS_GRID, GOOD_MARGIN, RHO_SYN, RHO_X, check_square, eps_search_order, norm_bound
@@ -415,6 +416,8 @@ def network_observer_gain(
         syn = _NetworkSynthesisLMI(method, S, Ls, sig, dl, float(gain_bound), struct)
         mine = []
         for eps in order:
+            report_progress("network synthesis", f"structure {struct!r}, eps = {eps:g}",
+                            len(tried) + 1)
             K1, tval, status = syn.solve(eps, solver)
             solutions[(struct, eps)] = syn.last
             tried.append((struct, eps, tval, status, K1))

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..errors import LMIInfeasibleError, LMIOptionError
 from ..spectral import observer_delay_margin
+from ..utils.time_limit import report_progress
 from .blocks import (
     Vertex,
     corner_coefficients,
@@ -558,6 +559,7 @@ def _attempt(g: _GainSpec, s: float, a: float):
     t_start = time.perf_counter()
     # line search, nearest to eps = 1 first; stop at the first good certified eps
     for eps in g.eps_order:
+        report_progress("observer gain", f"sigma = {s:g}, eps = {eps:g}", len(tried) + 1)
         K1, tval, status = syn.solve(eps, g.solver)
         tried.append((eps, tval, status, K1))
         if K1 is not None and tval > GOOD_MARGIN:

@@ -12,11 +12,12 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from ..errors import LMIOptionError
+from ..utils.time_limit import SolveProgress, check_progress, check_seconds
 from .blocks import METHODS
 from .core import check_method, check_number, check_solver, check_tol, eps_search_order
 from .network_blocks import STRUCTURES
@@ -26,6 +27,10 @@ __all__ = ["LMIOptions"]
 
 #: options that only the network LMI (directed / per-link delay problems) has
 NETWORK_ONLY = ("structure",)
+
+#: options of the synthesis as a whole (a time limit and progress reports, see
+#: :func:`tvof_control.lmi.time_limit`), not keywords of one LMI function
+RUN_OPTIONS = ("max_seconds", "progress")
 
 # options whose None is no value of observer_gain (None there would be refused)
 _NOT_NONE = ("method", "objective", "alpha", "gain_bound", "eps_grid", "tol")
@@ -102,6 +107,15 @@ class LMIOptions:
     structure : str or sequence of str, optional
         Network LMI only: ``"auto"``, one of ``"kron"``, ``"agent"``, ``"full"`` or a
         list of them tried in order (kept as a tuple).
+    max_seconds : float, optional
+        Wall-clock limit of the synthesis in ``design()`` (finite, > 0; default: no
+        limit): every solve and search runs within
+        :func:`tvof_control.lmi.time_limit`, and past the limit
+        :class:`~tvof_control.errors.LMITimeLimitError` says what was running.
+    progress : callable, optional
+        Called with a :class:`tvof_control.lmi.SolveProgress` before each attempt of the
+        synthesis (each eps and structure, each bisection step); the same reports go to
+        the ``tvof_control.lmi`` logger.
 
     Raises
     ------
@@ -152,9 +166,14 @@ class LMIOptions:
     tol: float | None = None
     solver: str | None = None
     structure: str | tuple[str, ...] | None = None
+    max_seconds: float | None = None
+    progress: Callable[[SolveProgress], Any] | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        if self.max_seconds is not None:
+            set_(self, "max_seconds", check_seconds(self.max_seconds, "max_seconds"))
+        check_progress(self.progress)
         if self.method is not None or self.order is not None:
             with warnings.catch_warnings():   # observer_gain itself warns about "paper"
                 warnings.filterwarnings("ignore", message="method='paper'")
@@ -220,7 +239,7 @@ class LMIOptions:
             return options
         if options is None:
             return cls()
-        single = tuple(n for n in cls.names() if n not in NETWORK_ONLY)
+        single = tuple(n for n in cls.names() if n not in NETWORK_ONLY + RUN_OPTIONS)
         if not isinstance(options, Mapping):
             raise LMIOptionError(f"{name} must be a dict of keyword options of "
                                  f"tvof_control.lmi.observer_gain (e.g. {{'method': "
@@ -232,7 +251,9 @@ class LMIOptions:
                 raise LMIOptionError(f"{name}: unknown option {key!r}{hint}; the options of "
                                      f"tvof_control.lmi.observer_gain are "
                                      f"{', '.join(single)} (directed or per-link delay "
-                                     f"problems also take {', '.join(NETWORK_ONLY)})")
+                                     f"problems also take {', '.join(NETWORK_ONLY)}; and "
+                                     f"{', '.join(RUN_OPTIONS)} limit and report the whole "
+                                     "synthesis)")
         for key in _NOT_NONE:
             if key in options and options[key] is None:
                 raise LMIOptionError(f"{name}[{key!r}] = None is not a value of the option; "

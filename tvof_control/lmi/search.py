@@ -10,6 +10,7 @@ from typing import Any
 
 from ..errors import LMIOptionError
 from ..spectral import UnstableAtZeroDelayError
+from ..utils.time_limit import report_progress
 from .blocks import method_order
 from .certificate import Certificate
 from .core import check_number, check_tol
@@ -111,6 +112,7 @@ def _run_search(make_problem, tol, sigma_max, solver, lower=0.0, extra_time=0.0)
             state["p"].set_sigma(s)
         else:  # "paper" or a decay rate: the vertices themselves depend on sigma
             state["p"] = make_problem(s)
+        report_progress("delay search", f"sigma = {s:.6g}", len(times) + 1)
         cert = state["p"].solve(solver)
         times.append(time.perf_counter() - t0)
         return cert

@@ -40,6 +40,7 @@ from ..errors import (
     UnusedOptionWarning,
 )
 from ..model.problem import TVOFProblem
+from ..utils.time_limit import time_limit
 from . import options as _options
 from .display import design_html, design_latex
 from .feasibility import (
@@ -874,10 +875,13 @@ def design(problem: TVOFProblem, K2: str | Sequence[Any] | np.ndarray = "place",
     feas = _feasibility(pr, regs, decomp, _window_times(pr, opt))  # step 3, condition (21)
     K2s, K3s = _state_feedback(pr, opt, regs, once)              # step 5
     Gs = _observer_gains(pr, opt, once)                          # local observers
-    if network and opt.K1 is not None:                           # step 4
-        K1m, certificate, net_stability = _network_K1(pr, opt.K1, net_opts)
-    else:
-        (K1m, certificate), net_stability = _observer_K1(pr, opt), None
+    with time_limit(opt.lmi_options.get("max_seconds"),                # step 4
+                    progress=opt.lmi_options.get("progress"),
+                    stage="design(): the observer gain K1 (step 4)"):
+        if network and opt.K1 is not None:
+            K1m, certificate, net_stability = _network_K1(pr, opt.K1, net_opts)
+        else:
+            (K1m, certificate), net_stability = _observer_K1(pr, opt), None
     stability = _stability(pr, K1m, certificate, network)
     return _assemble(pr, opt, regs, decomp, once, feas, K2s, K3s, Gs, K1m, certificate,
                      stability, net_stability)
@@ -975,8 +979,9 @@ def _observer_K1(pr: TVOFProblem, opt: _options.Options) -> tuple[Any, Any]:
     if isinstance(opt.K1, str):
         from .. import lmi  # cvxpy is imported only when an LMI is asked for
 
+        options = {k: v for k, v in opt.lmi_options.items() if k not in _RUN_OPTIONS}
         K1m, certificate = lmi.observer_gain(pr.S, pr.lambda_range, pr.delay.sigma,
-                                             pr.delay.delta, **opt.lmi_options)
+                                             pr.delay.delta, **options)
         return _readonly(K1m), certificate
     return _readonly(opt.K1), None
 
@@ -1028,7 +1033,9 @@ def _assemble(pr, opt, regs, decomp, once, feas, K2s, K3s, Gs, K1m, certificate,
 
 #: lmi_options that the network LMI understands (see network_observer_gain)
 _NETWORK_LMI_OPTIONS = ("method", "gain_bound", "eps_grid", "solver", "structure",
-                        "max_memory")
+                        "max_memory", "max_seconds", "progress")
+#: lmi_options of the whole step 4 (utils.time_limit), not keywords of an LMI function
+_RUN_OPTIONS = ("max_seconds", "progress")
 _NETWORK_METHODS = ("jensen", "wirtinger")
 
 
@@ -1053,7 +1060,7 @@ def _network_lmi_options(opt: _options.Options) -> dict[str, Any]:
             "Laplacian eigenvalues, which does not hold there; see docs/theory/generalized)")
     if "structure" in out:
         out["structure"] = check_network_structure(out["structure"])
-    return out
+    return {k: v for k, v in out.items() if k not in _RUN_OPTIONS}
 
 
 def _network_K1(pr: TVOFProblem, K1: Any, net_opts: dict[str, Any]) -> tuple[Any, Any, Any]:
