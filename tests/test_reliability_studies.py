@@ -16,6 +16,7 @@ import study_cases as cases
 from tvof_control.errors import TVOFError
 from tvof_control.studies import Study
 from tvof_control.studies.errors import StudyError, StudyStoreError
+from tvof_control.studies.files import ScenarioFile, read_study_file
 from tvof_control.studies.validation import MAX_POINTS, MAX_WORKERS_PER_CPU, connect_scheduler
 
 zarr = pytest.importorskip("zarr")
@@ -269,3 +270,38 @@ def test_cli_writes_only_into_an_empty_folder_or_its_own_output(tmp_path, capsys
     assert main(["study", str(f), "--out", str(fresh), "--quiet", "--no-figures",
                  "--resume"]) == 0
     assert not (fresh / "study.zarr.lock").exists()
+
+
+# ------------------------------------------------ scenario expressions checked up front
+
+_BAD_EXPRESSION_TABLES = {
+    "set": ('[set]\n"formation.h.0.0" = "15*sin(t"\n',
+            r"set\['formation.h.0.0'\].*'\(' at position 6 is never closed"),
+    "grid": ('[grid]\n"formation.h.0.0" = ["15*sin(t)", "15*sinn(t)"]\n',
+             r"grid\['formation.h.0.0'\]\[1\].*unexpected 'sinn'"),
+    "grid row": ('[grid]\n"formation.h.0" = [["15*sin(t)", "0", "0"], ["1", "2", "cos(t"]]\n',
+                 r"grid\['formation.h.0'\]\[1\] \(formation.h.0.2\)"),
+    "probe": ('[grid]\n"delay.tau" = ["0.05 + 0.01*cos(t)", "0.05 + log(t - 1)"]\n',
+              r"grid\['delay.tau'\]\[1\].*not finite at t = 0"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(_BAD_EXPRESSION_TABLES))
+def test_a_bad_expression_fails_the_study_file_before_any_point(case):
+    body, match = _BAD_EXPRESSION_TABLES[case]
+    text = f'name = "bad"\nscenario = "example1"\nmetrics = ["tracking_error_final"]\n{body}'
+    with pytest.raises(StudyError, match=match):
+        read_study_file(text)
+
+
+def test_a_bad_expression_fails_a_python_study_at_construction():
+    good = ["15*sin(t)", "15*cos(t)"]
+    Study(ScenarioFile("example1"), {"formation.h.0.0": good})       # accepted
+    with pytest.raises(StudyError, match=r"grid\['formation.h.0.0'\]\[2\].*unexpected 'x'"):
+        Study(ScenarioFile("example1"), {"formation.h.0.0": [*good, "x*t"]})
+    with pytest.raises(StudyError, match=r"samples\[1\]\['delay.tau'\].*unexpected end"):
+        Study(ScenarioFile("example1"), samples=[{"delay.tau": 0.1}, {"delay.tau": "0.1 +"}])
+    with pytest.raises(StudyError, match=r"set\['delay.tau'\]"):
+        ScenarioFile("example1", set={"delay.tau": "tau"})
+    # names that are not expressions are left to the scenario loader
+    Study(ScenarioFile("example1"), {"design.K2": ["place", "lqr"]})

@@ -75,13 +75,15 @@ import hashlib
 import math
 import re
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..errors import TVOFError
+from ..io.expressions import parse_expression
 from .errors import StudyError
 
 __all__ = ["SCENARIO_KEYS", "ScenarioFile", "StudyFile", "load_study", "read_study_file"]
@@ -187,8 +189,6 @@ def _resolve_scenario(name: str, base_dir: Path | None) -> tuple[str, str]:
 
 
 def _substitute(template: str, params: Mapping[str, Any], where: str) -> Any:
-    from ..io.expressions import parse_expression
-
     def repl(m: re.Match[str]) -> str:
         name = m.group(1)
         if name not in params:
@@ -202,6 +202,33 @@ def _substitute(template: str, params: Mapping[str, Any], where: str) -> Any:
     text = _PLACEHOLDER.sub(repl, template)
     expr = parse_expression(text, where)
     return float(expr(0.0)) if expr.is_constant else text
+
+
+def _is_expression_path(parts: Sequence[str]) -> bool:
+    """Whether a scenario path holds an expression in t: ``formation.h...`` or a ``tau``
+    of the delay table (one delay, a link's or a leader link's)."""
+    return (len(parts) >= 2 and parts[0] == "formation" and parts[1] == "h") or \
+        (len(parts) >= 2 and parts[0] == "delay" and parts[-1] == "tau")
+
+
+def _expression_leaves(parts: list[str], value: Any) -> Iterator[tuple[list[str], Any]]:
+    """The (path, value) leaves of ``value`` set at ``parts`` that are expressions."""
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            yield from _expression_leaves([*parts, str(k)], v)
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            yield from _expression_leaves([*parts, str(i)], v)
+    elif _is_expression_path(parts) and isinstance(value, str):
+        yield parts, value
+
+
+def _probe_horizon(base: Mapping[str, Any], grid: Mapping[str, Sequence[Any]] | None) -> float:
+    """The longest t_final of the study (0: unknown) for probing expressions."""
+    cands = [base.get("t_final")] + list((grid or {}).get("t_final", []))
+    ok = [float(c) for c in cands if isinstance(c, (int, float)) and not isinstance(c, bool)
+          and math.isfinite(c) and c > 0]
+    return max(ok, default=0.0)
 
 
 class ScenarioFile:
@@ -274,6 +301,42 @@ class ScenarioFile:
         for k, v in self.set.items():
             assign(self._base, k, v)
         self._template: Any = None
+        self.check_space()
+
+    def check_space(self, grid: Mapping[str, Sequence[Any]] | None = None,
+                    samples: Sequence[Mapping[str, Any]] | None = None) -> None:
+        """Parse every expression the study will set before its first point is built.
+
+        The formation offsets ``formation.h`` and the delays ``delay...tau`` of the
+        scenario grammar are expressions in t: each such value of ``set``, of every grid
+        axis and of every sample is parsed (and probed on ``[0, t_final]``) here, so that
+        a bad expression fails the study at once, naming the key and the value, instead
+        of failing every point that uses it.
+
+        Raises
+        ------
+        StudyError
+            A value that is not an expression of the grammar (the message names the
+            table and key, the value's position and what the grammar allows).
+        """
+        t_final = _probe_horizon(self._base, grid)
+        tables: list[tuple[str, Mapping[str, Any]]] = [("set", {k: [v] for k, v in
+                                                                self.set.items()})]
+        tables.append(("grid", dict(grid or {})))
+        for i, point in enumerate(samples or ()):
+            tables.append((f"samples[{i}]", {k: [v] for k, v in point.items()}))
+        for table, values in tables:
+            for key, vals in values.items():
+                if not is_scenario_key(key):
+                    continue
+                for i, v in enumerate(vals):
+                    where = f"{table}[{key!r}]" + (f"[{i}]" if table == "grid" else "")
+                    for path, text in _expression_leaves(key.split("."), v):
+                        try:
+                            parse_expression(text, f"{where} ({'.'.join(path)})",
+                                             probe=(0.0, t_final) if t_final else None)
+                        except TVOFError as exc:
+                            raise StudyError(str(exc)) from None
 
     @property
     def free_parameters(self) -> set[str]:

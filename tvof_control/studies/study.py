@@ -246,6 +246,11 @@ class Study:
             self._times = history_times(self.simulate, self.metric_options)
         else:
             self._times = None
+        # a build that can check the whole space (ScenarioFile: the expressions the grid,
+        # the samples and its overrides set) does so before the first point
+        check_space = getattr(build, "check_space", None)
+        if callable(check_space):
+            check_space(self.grid, self.samples)
         self.definition = self._definition()
         self.hash = definition_hash(self.definition)
 
