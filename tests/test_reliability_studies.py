@@ -305,3 +305,19 @@ def test_a_bad_expression_fails_a_python_study_at_construction():
         ScenarioFile("example1", set={"delay.tau": "tau"})
     # names that are not expressions are left to the scenario loader
     Study(ScenarioFile("example1"), {"design.K2": ["place", "lqr"]})
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"simulate": {"t_final": float("nan")}}, r"simulate\['t_final'\].*got float 'nan'"),
+    ({"certify": {"tol": float("inf")}}, r"certify\['tol'\].*got float 'inf'"),
+    ({"simulate": [1]}, "simulate must be a dict of options, got list"),
+    ({"certify": "wirtinger"}, "certify must be a dict of options, got str"),
+    ({"design": ["K2"]}, "design must be a dict of options, got list"),
+    ({"metrics": ["settling_time"], "metric_options": {"settling_time": 3}},
+     r"metric_options\['settling_time'\] must be a dict of options, got int"),
+])
+def test_study_options_are_checked_as_given(kwargs, match):
+    """Options are checked before they are converted to plain data: a NaN is named as the
+    float it is (it was reported as a string), a non-mapping is refused by name."""
+    with pytest.raises(StudyError, match=match):
+        Study(ScenarioFile("example1"), {"delay.tau": [0.1]}, **kwargs)

@@ -95,6 +95,16 @@ def _coordinate(values: list[Any]) -> tuple[list[Any], bool]:
     return [canonical_json(v) for v in values], True
 
 
+def _options_mapping(v: Any, name: str) -> dict[str, Any]:
+    """An options argument (None or a mapping) as a new dict; anything else is refused."""
+    if v is None:
+        return {}
+    if not isinstance(v, Mapping):
+        raise StudyError(f"{name} must be a dict of options, got {type(v).__name__} "
+                         f"{str(v)[:60]!r}")
+    return dict(v)
+
+
 class Study:
     """A design study: a scenario factory evaluated over a parameter space.
 
@@ -228,17 +238,21 @@ class Study:
         clash = [m.name for m in self.metrics if m.name in self.grid]
         if clash:
             raise StudyError(f"metric name(s) {clash} are also grid keys")
-        self.simulate = dict(jsonable(dict(simulate or {}), "simulate"))
-        self.certify = dict(jsonable({"method": "wirtinger", "tol": 1e-3, **dict(certify or {})},
-                                     "certify"))
-        unknown = sorted(set(self.certify) - {"method", "tol"})
+        # the options are checked as given (a NaN is reported as the number it is), then
+        # kept as plain data
+        simulate = _options_mapping(simulate, "simulate")
+        certify = {"method": "wirtinger", "tol": 1e-3, **_options_mapping(certify, "certify")}
+        unknown = sorted(set(certify) - {"method", "tol"})
         if unknown:
             raise StudyError(f"unknown certify option(s) {unknown} (allowed: method, tol)")
-        self.design = dict(design or {})
-        self.metric_options = {str(k): dict(v) for k, v in (metric_options or {}).items()}
+        self.design = _options_mapping(design, "design")
+        metric_options = {str(k): _options_mapping(v, f"metric_options[{k!r}]")
+                          for k, v in _options_mapping(metric_options, "metric_options").items()}
+        check_options(simulate, self.design, certify, metric_options, self.metrics)
+        self.simulate = dict(jsonable(simulate, "simulate"))
+        self.certify = dict(jsonable(certify, "certify"))
+        self.metric_options = metric_options
         jsonable(self.metric_options, "metric_options")
-        check_options(self.simulate, self.design, self.certify, self.metric_options,
-                      self.metrics)
         if count_points(self.shape) > MAX_POINTS:
             raise StudyError(f"the study has {count_points(self.shape)} points; at most "
                              f"{MAX_POINTS} are accepted (refused before allocating)")
