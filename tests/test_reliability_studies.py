@@ -15,7 +15,7 @@ import study_cases as cases
 
 from tvof_control.errors import TVOFError
 from tvof_control.studies import Study
-from tvof_control.studies.errors import StudyError, StudyStoreError
+from tvof_control.studies.errors import StudyError, StudyStoreError, StudyWarning
 from tvof_control.studies.files import ScenarioFile, read_study_file
 from tvof_control.studies.validation import MAX_POINTS, MAX_WORKERS_PER_CPU, connect_scheduler
 
@@ -226,6 +226,25 @@ def test_tampered_store_is_a_store_error(build, tmp_path):
         small(build).run(store=store)
     assert str(store) in str(err.value) and "damaged" in str(err.value)
     assert not (tmp_path / "s.lock").exists()
+
+
+def test_a_deleted_values_chunk_is_computed_again_not_reported_as_nan(build, tmp_path):
+    """A finished point whose stored row is missing (its values chunk deleted) was reported
+    'ok' with NaN metrics; it is now recomputed, with a warning naming the points."""
+    store = tmp_path / "s"
+    ds = small(build).run(store=store)
+    assert np.isfinite(ds["delay_margin"].values).all()
+    chunks = [c for c in (store / "values" / "c").rglob("*") if c.is_file()]
+    assert chunks
+    for chunk in chunks:
+        chunk.unlink()
+    with pytest.warns(StudyWarning, match=r"2 finished point\(s\) have no stored values.*"
+                      r"points 0, 1.*computed again"):
+        ds2 = small(build).run(store=store)
+    assert ds2.attrs["points_computed"] == 2
+    np.testing.assert_array_equal(ds2["delay_margin"].values, ds["delay_margin"].values)
+    ds3 = small(build).run(store=store)                      # repaired: reused as usual
+    assert ds3.attrs["points_reused"] == 2
 
 
 @pytest.mark.skipif(os.geteuid() == 0 if hasattr(os, "geteuid") else True,

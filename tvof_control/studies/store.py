@@ -31,6 +31,7 @@ import json
 import os
 import shutil
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -69,6 +70,12 @@ def _definition_diff(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
     return [k for k in keys if json.dumps(old.get(k), sort_keys=True)
             != json.dumps(new.get(k), sort_keys=True)]
 
+
+
+def _few(idx: np.ndarray, k: int = 5) -> str:
+    """The first ``k`` indices, then how many more."""
+    shown = ", ".join(str(int(i)) for i in idx[:k])
+    return shown + (f" and {idx.size - k} more" if idx.size > k else "")
 
 class StudyStore:
     """An open study store (see the module docstring for the layout)."""
@@ -181,8 +188,6 @@ class StudyStore:
                         "discard the stored results")
             else:
                 if attrs.get("toolbox_version") != version:
-                    import warnings
-
                     warnings.warn(f"{path or store}: written by tvof_control "
                                   f"{attrs.get('toolbox_version')}, resumed with {version}",
                                   StudyWarning, stacklevel=3)
@@ -227,6 +232,16 @@ class StudyStore:
                "error": np.asarray(g["error"][:], dtype=object),
                "warning": np.asarray(g["warning"][:], dtype=object),
                "arrays": {k: np.asarray(a[:]) for k, a in self._arrays.items()}}
+        # every finished point wrote its row of values with a finite wall time before its
+        # status: a finished point whose row reads as the fill value lost its data (a
+        # deleted or never-flushed chunk); it is computed again, not reported with NaNs
+        lost = (out["status"] != PENDING) & ~np.isfinite(out["values"][:, self.col["wall_time"]])
+        if lost.any():
+            warnings.warn(f"{self.where}: {int(lost.sum())} finished point(s) have no stored "
+                          f"values (a damaged store: points {_few(np.flatnonzero(lost))}); "
+                          "they are computed again", StudyWarning, stacklevel=4)
+            out["status"] = out["status"].copy()
+            out["status"][lost] = PENDING
         self._has_error = out["error"] != ""
         self._has_warning = out["warning"] != ""
         return out
