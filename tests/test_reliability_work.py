@@ -9,10 +9,17 @@ import numpy as np
 import pytest
 
 from tvof_control.analysis.bracket import delay_bracket_system
-from tvof_control.errors import GainError, LMIOptionError, ShapeError, TopologyError, TVOFError
+from tvof_control.errors import (
+    DelayError,
+    GainError,
+    LMIOptionError,
+    ShapeError,
+    TopologyError,
+    TVOFError,
+)
 from tvof_control.lmi import max_certified_delay, max_certified_delay_system
 from tvof_control.lmi.estimates import search_estimate
-from tvof_control.lmi.network import certify_network
+from tvof_control.lmi.network import certify_network, network_stability
 from tvof_control.lmi.network_synthesis import network_observer_gain
 from tvof_control.model.topology import Topology
 from tvof_control.spectral import (
@@ -229,3 +236,48 @@ def test_network_entry_points_refuse_an_unknown_solver_before_solving(solver):
 def test_network_solver_names_are_case_blind_and_still_certify():
     c = certify_network(_S, 0.5 * np.eye(2), [[_LA], [_LB]], [0.2], [0.1], solver="clarabel")
     assert c.feasible and c.worst_exact_abscissa < 0
+
+
+# --------------------------------------------------------------------------- network inputs
+_NET = {"S": _S, "K1": 0.5 * np.eye(2), "topologies_groups": [[_LA], [_LB]], "sigmas": [0.2],
+        "deltas": [0.1]}
+
+
+@pytest.mark.parametrize(("key", "value", "error", "match"), [
+    ("topologies_groups", "L", ShapeError, "topology 0, group 0: L must be a real square"),
+    ("topologies_groups", [["a"]], ShapeError, "topology 0, group 0: L must be a real square"),
+    ("topologies_groups", [[_LA * 1j]], ShapeError, "L has complex entries"),
+    ("sigmas", "0.2", DelayError, "delay group 0: delay bounds must be real numbers"),
+    ("sigmas", [1j], DelayError, "delay group 0: delay bounds must be real numbers"),
+    ("sigmas", [True], DelayError, "delay group 0"),
+    ("sigmas", [[0.2]], ShapeError, "sigmas must be a flat sequence"),
+    ("topology_labels", 3, ShapeError, "topology labels must be a sequence of 2 strings"),
+    ("topology_labels", "ab", ShapeError, "topology labels must be a sequence of 2 strings"),
+    ("topology_labels", ["a", 2], ShapeError, "topology labels must be a sequence of 2 strings"),
+    ("exact_check", "yes", LMIOptionError, "exact_check must be True or False"),
+])
+def test_network_certification_refuses_wrong_types_by_name(key, value, error, match):
+    kw = {**_NET, key: value}
+    with pytest.raises(error, match=match):
+        certify_network(**kw)
+
+
+@pytest.mark.parametrize(("key", "value", "match"), [
+    ("gain_bound", "10", "gain_bound"),
+    ("gain_bound", float("nan"), "gain_bound"),
+    ("eps_grid", "1", "eps_grid must hold positive finite numbers"),
+    ("eps_grid", [1j], "eps_grid must hold positive finite numbers"),
+    ("certify_structure", "x", "unknown structure 'x'"),
+    ("exact_check", 1, "exact_check must be True or False"),
+])
+def test_network_synthesis_refuses_wrong_options_before_solving(key, value, match):
+    with pytest.raises(TVOFError, match=match):
+        network_observer_gain(_S, [[_LA], [_LB]], [0.2], [0.1], **{key: value})
+
+
+def test_network_inputs_that_are_numbers_still_work():
+    assert certify_network(_S, 0.5 * np.eye(2), [[_LA], [_LB]], 0.2, 0.1).feasible
+    assert certify_network(**{**_NET, "sigmas": np.array([0.2])}).feasible
+    assert network_stability(_S, 0.5 * np.eye(2), [[_LA], [_LB]], np.array([0.2])).stable
+    with pytest.raises(DelayError, match="delay group 0"):
+        network_stability(_S, 0.5 * np.eye(2), [[_LA], [_LB]], "0.2")

@@ -263,8 +263,10 @@ def solve(problem: cp.Problem, solver: str | None,
 
 def eps_search_order(eps_grid: Sequence[float]) -> list[float]:
     """The eps grid ordered by distance from 1 in log scale (ties: the smaller first)."""
+    if isinstance(eps_grid, (str, bytes)):
+        raise LMIOptionError(f"eps_grid must hold positive finite numbers, got {eps_grid!r}")
     try:
-        grid = [float(e) for e in eps_grid]
+        grid = [real_number(e, "eps_grid", error=LMIOptionError) for e in eps_grid]
     except (TypeError, ValueError) as exc:
         raise LMIOptionError(f"eps_grid must hold positive finite numbers, got {eps_grid!r}") \
             from exc

@@ -75,7 +75,7 @@ from ..spectral.limits import check_delays
 from .blocks import RTOL
 from .blocks import numpy_margins as _numpy_margins
 from .box import BoxSamplingWarning, box_points
-from .core import RHO, check_square
+from .core import RHO, check_flag, check_square
 from .network_blocks import (
     _ANALYSIS_OPTIONS,
     IPM,
@@ -491,7 +491,11 @@ def exact_box_check(
 def _labels(labels, P_):
     if labels is None:
         return [f"topology {p}" for p in range(P_)]
-    labels = [str(x) for x in labels]
+    if isinstance(labels, (str, bytes)) or not np.iterable(labels) \
+            or not all(isinstance(x, str) for x in labels):
+        raise ShapeError(f"topology labels must be a sequence of {P_} strings (one name per "
+                         f"topology), got {labels!r:.60}")
+    labels = list(labels)
     if len(labels) != P_:
         raise ShapeError(f"topology_labels must hold {P_} names, got {len(labels)}")
     return labels
@@ -625,6 +629,7 @@ def certify_network(
     t0 = time.perf_counter()
     method = _check_method(method)
     solver = _check_solver(solver)
+    exact_check = check_flag(exact_check, "exact_check")
     S = check_square(S, "S")
     K1 = check_square(K1, "K1", S.shape[0])
     Ls = _check_topologies(topologies_groups)
@@ -869,7 +874,7 @@ def network_stability(S: Any, K1: Any, topologies_groups: Any, sigmas: Any, *,
     S = check_square(S, "S")
     K1 = check_square(K1, "K1", S.shape[0])
     Ls = _check_topologies(topologies_groups)
-    sig = np.atleast_1d(np.asarray(sigmas, dtype=float)).ravel()
+    sig, _ = _check_groups_delays(sigmas, None, Ls.shape[1])
     if sig.size != Ls.shape[1]:
         raise ShapeError(f"sigmas must hold one bound per delay group ({Ls.shape[1]}), "
                          f"got {sig.size}")

@@ -12,6 +12,7 @@ import numpy as np
 from ..errors import LMIError, ShapeError
 from ..utils.time_limit import check_time
 from .blocks import sym
+from .certificate import finite_square
 from .core import SYNTHESIS_OPTIONS, check_delay, check_solver, solve
 
 _METHODS = ("jensen", "wirtinger")
@@ -104,12 +105,13 @@ def _net_solve(problem: cp.Problem, solver: str | None, options: dict) -> tuple[
 
 
 def _dense(M: Any, name: str) -> np.ndarray:
+    """A finite real square matrix (a sparse one densified); ShapeError naming ``name``
+    for strings, complex entries, other shapes or non-finite entries."""
     if hasattr(M, "toarray"):
         M = M.toarray()
-    M = np.asarray(M, dtype=float)
-    if not np.all(np.isfinite(M)):
-        raise ShapeError(f"{name} has non-finite entries")
-    return M
+    if M is None or isinstance(M, (str, bytes)):
+        raise ShapeError(f"{name} must be a real square matrix, got {type(M).__name__} {M!r:.40}")
+    return finite_square(M, name, error=ShapeError)
 
 
 def _check_topologies(topologies_groups: Any, n_groups: int | None = None) -> np.ndarray:
@@ -141,10 +143,21 @@ def _check_topologies(topologies_groups: Any, n_groups: int | None = None) -> np
     return np.array(out, dtype=float)
 
 
+def _as_list(v: Any, name: str) -> list[Any]:
+    """A scalar or a flat sequence of per-group values as a list of the values themselves
+    (no conversion: a string or a complex number is refused by the value's checker)."""
+    if isinstance(v, (str, bytes)) or not np.iterable(v):
+        return [v]
+    out = list(np.asarray(v, dtype=object).ravel()) if isinstance(v, np.ndarray) else list(v)
+    if any(np.iterable(x) and not isinstance(x, (str, bytes)) for x in out):
+        raise ShapeError(f"{name} must be a flat sequence of numbers, one per delay group")
+    return out
+
+
 def _check_groups_delays(sigmas: Any, deltas: Any, G: int):
-    sig = np.atleast_1d(np.asarray(sigmas, dtype=float)).ravel()
-    if sig.size != G:
-        raise ShapeError(f"sigmas must hold one bound per delay group ({G}), got {sig.size}")
+    sig = _as_list(sigmas, "sigmas")
+    if len(sig) != G:
+        raise ShapeError(f"sigmas must hold one bound per delay group ({G}), got {len(sig)}")
     if deltas is None or np.isscalar(deltas):
         dl = [deltas] * G
     else:

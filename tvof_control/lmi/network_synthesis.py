@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 import warnings
 from collections.abc import Sequence
@@ -11,12 +10,22 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..errors import LMIError, LMIInfeasibleError, LMISizeError
+from ..errors import LMIInfeasibleError, LMISizeError
 from ..spectral import UnstableAtZeroDelayError, group_delay_margin
 from ..utils.time_limit import report_progress
 from .blocks import RTOL
 from .blocks import numpy_margins as _numpy_margins
-from .core import EPS_GRID, GOOD_MARGIN, RHO_SYN, RHO_X, check_square, eps_search_order, norm_bound
+from .core import (
+    EPS_GRID,
+    GOOD_MARGIN,
+    RHO_SYN,
+    RHO_X,
+    check_flag,
+    check_number,
+    check_square,
+    eps_search_order,
+    norm_bound,
+)
 from .network import (
     NetworkCertificate,
     NetworkLMIProblem,
@@ -371,8 +380,9 @@ def network_observer_gain(
     Ls = _check_topologies(topologies_groups)
     sig, dl = _check_groups_delays(sigmas, deltas, Ls.shape[1])
     labels = _labels(topology_labels, Ls.shape[0])
-    if not (math.isfinite(gain_bound) and gain_bound > 0):
-        raise LMIError(f"gain_bound must be a positive number, got {gain_bound!r}")
+    gain_bound = check_number(gain_bound, "gain_bound", positive=True)
+    exact_check = check_flag(exact_check, "exact_check")
+    certify_structure = _check_structure(certify_structure)
     order = eps_search_order(eps_grid)
     structures = _structures_for(_check_structure(structure), method, Ls.shape, S.shape[0],
                                  synthesis=True)
