@@ -29,6 +29,7 @@ from tvof_control.spectral import (
     network_characteristic_roots,
     network_delay_margin,
     network_spectral_abscissa,
+    observer_delay_margin,
 )
 from tvof_control.spectral.engine import SpectralError
 from tvof_control.synthesis.gains import check_observer_gain
@@ -281,3 +282,31 @@ def test_network_inputs_that_are_numbers_still_work():
     assert network_stability(_S, 0.5 * np.eye(2), [[_LA], [_LB]], np.array([0.2])).stable
     with pytest.raises(DelayError, match="delay group 0"):
         network_stability(_S, 0.5 * np.eye(2), [[_LA], [_LB]], "0.2")
+
+
+@pytest.mark.parametrize(("call", "error", "match"), [
+    (lambda: group_delay_margin([[0.0]], [[1.0]], [L1, L2], [0.5, 0.3], theta_max="1"),
+     DelayError, "theta_max must be a real scalar, got '1'"),
+    (lambda: group_delay_margin([[0.0]], [[1.0]], [L1, L2], [0.5, 0.3], structure="yes"),
+     ShapeError, "structure must be True or False"),
+    (lambda: group_spectral_abscissa([[0.0]], [[1.0]], [L1, L2], [0.5, 0.3], structure=1),
+     ShapeError, "structure must be True or False"),
+    (lambda: group_delay_margin([[1j]], [[1.0]], [L1, L2], [0.5, 0.3]),
+     ShapeError, "S has complex entries"),
+    (lambda: group_spectral_abscissa([[0.0]], [[1j]], [L1, L2], [0.5, 0.3]),
+     ShapeError, "K1 has complex entries"),
+    (lambda: group_delay_margin([[0.0]], [[1.0]], None, [0.5, 0.3]),
+     ShapeError, "L_groups must be a sequence"),
+    (lambda: network_delay_margin([[1j]], [[1.0]], W_F, W_FE, TAU_F, TAU_E),
+     ShapeError, "S has complex entries"),
+    (lambda: network_spectral_abscissa([[0.0]], [[1.0]], W_F, W_FE, TAU_F, TAU_E, structure=0),
+     ShapeError, "structure must be True or False"),
+    (lambda: observer_delay_margin(np.eye(2), np.eye(2), "a"), SpectralError, "lambda_range"),
+    (lambda: observer_delay_margin(np.eye(2), np.eye(2), (1j, 2)), SpectralError,
+     "lambda_range"),
+])
+def test_exact_spectra_refuse_strings_complex_values_and_non_flags(call, error, match):
+    """Strings were read by float(), complex S was analysed as given (a real model's S and
+    K1 are real), and structure= took any truthy value."""
+    with pytest.raises(error, match=match):
+        call()

@@ -96,6 +96,8 @@ def _check_matrices(A0, A1) -> tuple[np.ndarray, np.ndarray]:
 
 def _check_tau(tau, name: str = "tau") -> float:
     try:
+        if isinstance(tau, (str, bytes, bool, np.bool_, complex, np.complexfloating)):
+            raise TypeError  # float() would read a string or the real part of nothing
         value = float(tau)
     except (TypeError, ValueError):
         raise DelayError(f"{name} must be a real scalar, got {tau!r}") from None
@@ -105,7 +107,12 @@ def _check_tau(tau, name: str = "tau") -> float:
 
 
 def _check_lambda_range(lambda_range) -> tuple[float, float]:
-    lam = np.asarray(lambda_range, dtype=float).ravel()
+    try:
+        if isinstance(lambda_range, (str, bytes)) or np.iscomplexobj(np.asarray(lambda_range)):
+            raise TypeError
+        lam = np.asarray(lambda_range, dtype=float).ravel()
+    except (TypeError, ValueError):
+        lam = np.full(1, np.nan)  # refused below, naming what was given
     if lam.size != 2 or not np.all(np.isfinite(lam)) or lam[0] > lam[1] or lam[0] < 0.0:
         raise SpectralError(
             "lambda_range must be (lambda_min, lambda_max) with 0 <= lambda_min <= lambda_max,"

@@ -177,9 +177,14 @@ class NetworkRoots:
         )
 
 
-def _check_groups(S, K1, L_groups, taus):
+def _check_groups(S, K1, L_groups, taus, structure: object = True):
+    if not isinstance(structure, (bool, np.bool_)):
+        raise ShapeError(f"structure must be True or False, got {structure!r}")
     S, K1 = _check_observer(S, K1)
     S, K1 = np.real_if_close(S), np.real_if_close(K1)
+    if isinstance(L_groups, (str, bytes)) or not np.iterable(L_groups):
+        raise ShapeError(f"L_groups must be a sequence of (N, N) matrices, one per delay group, "
+                         f"got {type(L_groups).__name__}")
     L_list = list(L_groups) if not isinstance(L_groups, np.ndarray) or L_groups.ndim == 3 \
         else [L_groups]
     if not L_list:
@@ -553,7 +558,7 @@ def group_characteristic_roots(
     >>> bool(r.abscissa < 0 and r.max_residual < 1e-11)
     True
     """
-    S, K1, Ls, tv = _check_groups(S, K1, L_groups, taus)
+    S, K1, Ls, tv = _check_groups(S, K1, L_groups, taus, structure)
     N, q = Ls.shape[-1], S.shape[0]
     k = check_count(n_roots, "n_roots") if n_roots is not None else max(N * q, 4)
     _check_nodes(n_nodes, Ls, q, structure, S, K1, "group_characteristic_roots")
@@ -695,7 +700,7 @@ def group_spectral_abscissa(
     >>> bool(abs(a - lambertw(-1.0).real) < 1e-12)
     True
     """
-    S, K1, Ls, tv = _check_groups(S, K1, L_groups, taus)
+    S, K1, Ls, tv = _check_groups(S, K1, L_groups, taus, structure)
     N = Ls.shape[-1]
     _check_nodes(n_nodes, Ls, S.shape[0], structure, S, K1, "group_spectral_abscissa")
     blocks = _strong_blocks(Ls) if structure else [np.arange(N)]
@@ -958,7 +963,7 @@ def group_delay_margin(
     >>> bool(abs(m - np.pi / 2) < 1e-10)      # tau* = pi / (2 * 2) = 0.5 theta*
     True
     """
-    S, K1, Ls, tv = _check_groups(S, K1, L_groups, taus)
+    S, K1, Ls, tv = _check_groups(S, K1, L_groups, taus, structure)
     theta_max = _check_theta_max(theta_max)
     omega = float(np.linalg.norm(S, 2) + sum(np.linalg.norm(L, 2) for L in Ls)
                   * np.linalg.norm(K1, 2))

@@ -27,10 +27,17 @@ __all__ = ["observer_error_roots", "observer_spectral_abscissa", "observer_delay
 
 
 def _check_observer(S, K1) -> tuple[np.ndarray, np.ndarray]:
+    """S and K1 as real q x q arrays (the exosystem and the observer gain are real: a
+    complex entry is refused, not cast; complex matrices belong to the engine itself)."""
+    for name, M in (("S", S), ("K1", K1)):
+        if np.iscomplexobj(np.asarray(M)) and np.any(np.imag(np.asarray(M)) != 0):
+            raise ShapeError(f"{name} has complex entries; it must be a real matrix (complex "
+                             "values are refused, not cast to their real parts)")
     try:
-        return _check_matrices(S, K1)
+        S, K1 = _check_matrices(np.real_if_close(np.asarray(S)), np.real_if_close(np.asarray(K1)))
     except ShapeError as exc:
         raise ShapeError(f"S and K1 must both be q x q: {exc}") from None
+    return S, K1
 
 
 def observer_error_roots(S: ArrayLike, K1: ArrayLike, lam: complex, tau: float,
