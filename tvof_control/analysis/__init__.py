@@ -4,7 +4,8 @@
 an LMI certificate and a destabilizing admissible delay signal (a Floquet witness);
 :mod:`~tvof_control.analysis.delays` computes the certified and exact delay margins of an
 observer gain over a grid of delay-rate bounds, as a result object (:class:`DelayStudy`)
-that plotting draws."""
+that plotting draws; :mod:`~tvof_control.analysis.sampling` certifies the largest sampling
+period of sampled links (the input-delay approach) with an exact upper bound."""
 
 from .bracket import (
     DelayBracket,
@@ -15,6 +16,7 @@ from .bracket import (
     floquet_multiplier,
 )
 from .delays import BRACKET_TOL, DelayStudy, delay_study, estimate_certification_cost
+from .sampling import SampledMargin, max_sampling_period, sampled_spectral_radius
 
 __all__ = [
     "DelayBracket",
@@ -27,4 +29,7 @@ __all__ = [
     "DelayStudy",
     "delay_study",
     "estimate_certification_cost",
+    "SampledMargin",
+    "max_sampling_period",
+    "sampled_spectral_radius",
 ]
