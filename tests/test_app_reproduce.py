@@ -7,6 +7,7 @@ same files, the same numbers in ``summary.json`` and ``simulation.npz``, the sam
 
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -54,14 +55,18 @@ def test_reproduce_saves_what_the_command_line_writes(tmp_path, capsys):
     lib, cmd = tmp_path / "lib", tmp_path / "cmd"
     report = tv.reproduce("example1", margin_tol=0.1)
     assert isinstance(report, tv.Report) and report.status == "complete"
-    assert report.figures() == []                       # drawn by save
+    figs = report.figures()                             # Figures, before any file
+    assert all(type(f).__name__ == "Figure" for f in figs.values())
     assert report.save(lib) == lib
     assert main(["reproduce", "example1", "--out", str(cmd), "--margin-tol", "0.1",
                  "--quiet"]) == 0
     assert capsys.readouterr().out == ""
     assert _files(lib) == _files(cmd)
-    assert len(report.figures()) == len(report.json["figures"]["files"]) > 10
-    assert all(p.is_file() for p in report.figures())
+    files = report.json["figures"]["files"]
+    assert len(files) > 10 and all((lib / f).is_file() for f in files)
+    # figures() draws exactly the figures save() wrote (PNG and PDF of each), same notes
+    assert list(figs) == [Path(f).stem for f in files if f.endswith(".png")]
+    assert figs.notes == report.json["figures"]["notes"]
     a = json.loads((lib / "summary.json").read_text(encoding="utf-8"))
     b = json.loads((cmd / "summary.json").read_text(encoding="utf-8"))
     a["out"], b["out"] = "DIR", "DIR"

@@ -76,6 +76,7 @@ _LAZY = {
     "exercises": ("tvof_control.exercises", None),
     "lmi": ("tvof_control.lmi", None),
     "spectral": ("tvof_control.spectral", None),
+    "analysis": ("tvof_control.analysis", None),
     "load_scenario": ("tvof_control.io.scenario", "load_scenario"),
     "simulate": ("tvof_control.simulation", "simulate"),
     "Simulation": ("tvof_control.simulation", "Simulation"),

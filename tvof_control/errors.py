@@ -36,8 +36,11 @@ __all__ = [
     "SimulationError",
     "SimulationInterrupted",
     "ScenarioError",
+    "StudyError",
+    "PlotError",
     "TVOFWarning",
     "UnusedOptionWarning",
+    "PlotDeprecationWarning",
 ]
 
 
@@ -168,8 +171,24 @@ class ScenarioError(TVOFError, ValueError):
     """A scenario file is malformed; the message names the field and position."""
 
 
+class StudyError(TVOFError, ValueError):
+    """A study definition, study file or option is invalid (also raised by the study
+    figures; :mod:`tvof_control.studies` re-exports it)."""
+
+
+class PlotError(TVOFError, ValueError):
+    """An argument of a figure function is invalid (a kind, an agent, axes, a time range,
+    a result object of the wrong type); the message names the argument and what is
+    accepted."""
+
+
 class TVOFWarning(UserWarning):
     """Base class of the warnings tvof_control issues on purpose."""
+
+
+class PlotDeprecationWarning(TVOFWarning, DeprecationWarning):
+    """A call form of a figure function that is going away (e.g. a keyword that asked the
+    figure to compute what it draws); the message names the replacement."""
 
 
 class UnusedOptionWarning(TVOFWarning):

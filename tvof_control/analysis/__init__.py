@@ -4,7 +4,10 @@
 an LMI certificate and a destabilizing admissible delay signal (a Floquet witness);
 :mod:`~tvof_control.analysis.delays` computes the certified and exact delay margins of an
 observer gain over a grid of delay-rate bounds, as a result object (:class:`DelayStudy`)
-that plotting draws."""
+that plotting draws; :mod:`~tvof_control.analysis.roots` computes the characteristic roots
+the root figures draw (:class:`CharacteristicRoots`, :class:`TopologyRoots`);
+:mod:`~tvof_control.analysis.figure_results` computes everything the paper's figure set
+needs beyond the simulation (:class:`FigureResults`)."""
 
 from .bracket import (
     DelayBracket,
@@ -15,6 +18,8 @@ from .bracket import (
     floquet_multiplier,
 )
 from .delays import BRACKET_TOL, DelayStudy, delay_study, estimate_certification_cost
+from .figure_results import FigureResults, figure_results
+from .roots import CharacteristicRoots, TopologyRoots, network_roots, observer_roots
 
 __all__ = [
     "DelayBracket",
@@ -27,4 +32,10 @@ __all__ = [
     "DelayStudy",
     "delay_study",
     "estimate_certification_cost",
+    "CharacteristicRoots",
+    "TopologyRoots",
+    "observer_roots",
+    "network_roots",
+    "FigureResults",
+    "figure_results",
 ]

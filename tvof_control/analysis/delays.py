@@ -20,7 +20,8 @@ from ..lmi import certify_observer_gain, max_certified_delay
 from ..spectral import observer_delay_margin
 from .bracket import bracket_study
 
-__all__ = ["BRACKET_TOL", "DelayStudy", "delay_study", "estimate_certification_cost"]
+__all__ = ["BRACKET_TOL", "DelayStudy", "delay_study", "estimate_certification_cost",
+           "with_bracket"]
 
 #: Relative resolution of the bracket's falsified end in a delay study.
 BRACKET_TOL = 1e-2
@@ -79,6 +80,14 @@ class DelayStudy(Mapping):
     def best_certified(self) -> tuple[list[float], list[str]]:
         """Per delta, the largest certified sigma over the methods and that method's name."""
         return best_certified(self.certified, self.deltas.size)
+
+    def plot(self, ax: Any = None, *, sigma: float | None = None) -> Any:
+        """Draw this study (:func:`tvof_control.plotting.plot_delay_study`)."""
+        # python-control style convenience: plotting sits above analysis, so the
+        # method imports it at call time (matplotlib loads only when a figure is drawn)
+        from ..plotting.delays import plot_delay_study
+
+        return plot_delay_study(self, ax=ax, sigma=sigma)
 
     def __repr__(self) -> str:
         methods = ", ".join(self.certified) or "no LMI"
@@ -161,6 +170,37 @@ def delay_study(S: Any, K1: Any, lambda_range: Sequence[float], deltas: Sequence
         found = bracket_study(S, K1, lambda_range, ds, certified=best, certified_by=by,
                               search=bracket, tol=BRACKET_TOL)
     return DelayStudy(cert, float(margin), float(lam), ds, found, time.perf_counter() - wall)
+
+
+def with_bracket(results: Mapping[str, Any], S: Any, K1: Any, lambda_range: Sequence[float],
+                 search: str | None = "quick") -> DelayStudy:
+    """A :class:`DelayStudy` of certified delays computed elsewhere, with their bracket.
+
+    ``results`` holds ``"certified"``, ``"margin"``, ``"lambda_at_margin"`` and
+    ``"deltas"`` (the keys of a :class:`DelayStudy`); when it has no ``"bracket"`` and
+    ``search`` is not None, the bracket is searched from the best certified sigma per
+    delta (:func:`~tvof_control.analysis.bracket_study`; no LMI is solved).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> res = {"certified": {"jensen": np.array([0.69])}, "margin": 0.785398,
+    ...        "lambda_at_margin": 2.0, "deltas": np.array([0.0])}
+    >>> with_bracket(res, S, 0.5 * np.eye(2), (0.5, 2.0)).bracket["falsified"].round(4)
+    array([0.7854])
+    """
+    wall = time.perf_counter()
+    ds = np.atleast_1d(np.asarray(results["deltas"], dtype=float))
+    cert = {m: np.asarray(v, dtype=float) for m, v in results["certified"].items()}
+    found = results.get("bracket")
+    if found is None and search is not None and cert:
+        best, by = best_certified(cert, ds.size)
+        found = bracket_study(S, K1, lambda_range, ds, certified=best, certified_by=by,
+                              search=search, tol=BRACKET_TOL)
+    seconds = float(results.get("seconds", 0.0)) + time.perf_counter() - wall
+    return DelayStudy(cert, float(results["margin"]), float(results["lambda_at_margin"]), ds,
+                      found, seconds)
 
 
 def estimate_certification_cost(S: Any, K1: Any, lambda_range: Sequence[float], sigma: float,

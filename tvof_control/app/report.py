@@ -21,6 +21,7 @@ from .run import (
     _CommandError,
     _dangling_link,
     _design,
+    _figure_set,
     _figures,
     _horizon,
     _load,
@@ -279,12 +280,44 @@ class Report:
         where = "" if self._run.out is None else f", saved to {self._run.out}"
         return f"<Report {self._run.scenario.name}: {self.status}{t}{where}>"
 
-    def figures(self) -> list[Path]:
-        """The figure files :meth:`save` wrote (PNG and PDF), or ``[]`` before it."""
-        if self._run.out is None:
-            return []
-        files = (self._run.figures or {}).get("files", [])
-        return [self._run.out / f for f in files]
+    def figures(self, *, snapshot_times: Sequence[float] | None = None) -> dict[str, Any]:
+        """The figures :meth:`save` writes, as matplotlib Figures: figure name -> Figure.
+
+        Drawn on private Agg canvases (no pyplot), in the order of the files of
+        ``figures/``; the dict's ``notes`` (figure name -> why it is drawn differently or
+        not at all) are the notes of ``summary.txt``. The roots and the delay study are
+        computed once per report (:func:`tvof_control.analysis.figure_results`) and
+        shared with :meth:`save`.
+
+        Parameters
+        ----------
+        snapshot_times : sequence of float, optional
+            Instants of the snapshot figure (default: start, formation, settled, end).
+
+        Returns
+        -------
+        FigureSet
+            A dict of name -> :class:`matplotlib.figure.Figure`, with ``notes``.
+
+        Raises
+        ------
+        TVOFError
+            The run stopped early (no figures of partial results), or the snapshot
+            times lie beyond the horizon.
+
+        Examples
+        --------
+        >>> import tvof_control as tv
+        >>> r = tv.reproduce("example1", t_final=2.0, certify=False, bisection=False)
+        >>> figs = r.figures()
+        >>> list(figs)[:3], type(figs["outputs"]).__name__
+        (['topologies', 'switching', 'snapshots'], 'Figure')
+        """
+        if self._run.partial is not None:
+            raise TVOFError(f"no figures of partial results: {self.message or 'the run '}"
+                            "stopped early")
+        _check_snapshot_times(snapshot_times, self._run.t_final)
+        return _figure_set(self._run, snapshot_times)
 
     def save(self, out_dir: str | Path, *, overwrite: bool = False,
              snapshot_times: Sequence[float] | None = None, figures: bool = True) -> Path:

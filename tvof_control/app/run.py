@@ -271,6 +271,7 @@ class _Run:
     simulation: Any = None
     partial: dict[str, Any] | None = None
     figures: dict[str, Any] | None = None
+    figure_results: Any = None
     files: list[str] = field(default_factory=list)
     out: Path | None = None
     reference: bool = False
@@ -461,6 +462,39 @@ def _partial_of(exc: BaseException) -> Any:
     return sim if t is not None and len(t) > 0 else None
 
 
+def _figure_results(run: _Run) -> Any:
+    """What the design figures draw (:func:`tvof_control.analysis.figure_results`), once.
+
+    The certified delays the summary reports are drawn against the exact margin; without
+    them the delay study is timed and run within its budget ("auto")."""
+    if run.figure_results is None:
+        analysis = _optional("tvof_control.analysis", "the design figures need it")
+        cert = run.certification or {}
+        results = None
+        if cert.get("certified_delay"):
+            results = {"certified": {m: np.array([v])
+                                     for m, v in cert["certified_delay"].items()},
+                       "margin": cert["exact_delay_margin"],
+                       "lambda_at_margin": cert["margin_lambda"],
+                       "deltas": np.array([run.design.problem.delay.delta])}
+        run.figure_results = analysis.figure_results(run.design, delay_study_results=results)
+    return run.figure_results
+
+
+def _snapshot_times(plotting: Any, run: _Run,
+                    snapshot_times: Sequence[float] | None) -> tuple[float, ...]:
+    return (tuple(float(t) for t in plotting.default_snapshot_times(run.simulation))
+            if snapshot_times is None else tuple(snapshot_times))
+
+
+def _figure_set(run: _Run, snapshot_times: Sequence[float] | None) -> Any:
+    """The figures :func:`_figures` writes, as matplotlib Figures (a FigureSet)."""
+    plotting = _optional("tvof_control.plotting", "figures need matplotlib")
+    return plotting.paper_figures(run.scenario, run.design, run.simulation,
+                                  results=_figure_results(run),
+                                  snapshot_times=_snapshot_times(plotting, run, snapshot_times))
+
+
 def _figures(run: _Run, folder: Path, snapshot_times: Sequence[float] | None,
              out: _Out) -> None:
     try:
@@ -470,24 +504,15 @@ def _figures(run: _Run, folder: Path, snapshot_times: Sequence[float] | None,
         run.figures = {"skipped": str(exc)}
         return
     out.note("drawing figures ...")
-    cert = run.certification or {}
-    results = None
-    if cert.get("certified_delay"):
-        # the certified delays the summary reports, drawn against the exact margin
-        results = {"certified": {m: np.array([v]) for m, v in cert["certified_delay"].items()},
-                   "margin": cert["exact_delay_margin"],
-                   "lambda_at_margin": cert["margin_lambda"],
-                   "deltas": np.array([run.design.problem.delay.delta])}
     sim = run.simulation
-    times = (tuple(float(t) for t in plotting.default_snapshot_times(sim))
-             if snapshot_times is None else tuple(snapshot_times))
+    times = _snapshot_times(plotting, run, snapshot_times)
     formats = ("png", "pdf")
     run.figures = {"folder": "figures", "formats": list(formats), "snapshot_times": list(times),
                    "files": [], "notes": {}}
     t0 = time.perf_counter()
     try:
         files = plotting.save_all_figures(run.scenario, run.design, sim, folder / "figures",
-                                          formats=formats, delay_study_results=results,
+                                          formats=formats, results=_figure_results(run),
                                           snapshot_times=times)
         run.figures["notes"] = dict(getattr(files, "notes", {}) or {})
         run.figures["files"] = [Path(f).relative_to(folder).as_posix() for f in files]

@@ -9,17 +9,19 @@ role. :meth:`Simulation.plot <tvof_control.simulation.Simulation.plot>` computes
 and draws in one call. Figures name agents as the paper numbers them (followers
 1..N, leaders N+1..N+M) or by their systems' names; the Python API stays 0-based.
 
-Modules: :mod:`.figures` (time plots, snapshots, spectra, ``save_all_figures``),
-:mod:`.topology` (graphs with links routed around the nodes), :mod:`.animation`,
-and :mod:`._common` (the result object and helpers they share).
+Modules: :mod:`.figures` (time plots, snapshots), :mod:`.roots` and :mod:`.delays`
+(the root sets and delay studies of :mod:`tvof_control.analysis`), :mod:`.figure_set`
+(the paper's figure set: ``paper_figures``, ``save_all_figures``), :mod:`.topology`
+(graphs with links routed around the nodes), :mod:`.animation`, :mod:`.studies` (study
+results) and :mod:`._common` (the result object and helpers they share). Plotting
+computes nothing: it draws the result objects it is given.
 """
 
 from ._common import TVOFPlot
 from .animation import animate_formation, save_animation
+from .figure_set import FigureFiles, FigureSet, paper_figures, save_all_figures
 from .figures import (
-    FigureFiles,
     default_snapshot_times,
-    delay_study,
     plot_characteristic_roots,
     plot_delay_study,
     plot_network_roots,
@@ -28,15 +30,15 @@ from .figures import (
     plot_switching_signal,
     plot_tracking_errors,
     plot_trajectories,
-    save_all_figures,
 )
 from .topology import PlotWarning, plot_topologies, topology_layout
 
 __all__ = [
     "TVOFPlot", "plot_topologies", "plot_switching_signal", "plot_snapshots",
     "plot_trajectories", "plot_observer_errors", "plot_tracking_errors",
-    "plot_characteristic_roots", "plot_network_roots", "plot_delay_study", "delay_study",
+    "plot_characteristic_roots", "plot_network_roots", "plot_delay_study",
     "default_snapshot_times",
-    "animate_formation", "save_animation", "save_all_figures", "FigureFiles",
+    "animate_formation", "save_animation", "save_all_figures", "FigureFiles", "FigureSet",
+    "paper_figures",
     "topology_layout", "PlotWarning",
 ]

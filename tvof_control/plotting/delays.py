@@ -1,105 +1,34 @@
-"""The delay-study figure: certified delay bounds per LMI method against the exact margin."""
+"""The delay-study figure: certified delay bounds per LMI method against the exact margin.
+
+It draws a :class:`~tvof_control.analysis.DelayStudy` (computed by
+:func:`tvof_control.analysis.delay_study`) and computes nothing.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import warnings
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
+from ..errors import PlotDeprecationWarning, PlotError
 from ._common import (
     LEADER_COLOR,
     TVOFPlot,
     _new_axes,
 )
 
-__all__ = ["plot_delay_study", "delay_study", "DELAY_STUDY_SIZE", "BRACKET_TOL"]
+__all__ = ["plot_delay_study", "DELAY_STUDY_SIZE", "BRACKET_TOL"]
+
+#: The keys a delay study (a DelayStudy or a dict of its keys) must hold to be drawn.
+STUDY_KEYS = ("certified", "margin", "lambda_at_margin", "deltas")
 
 
 #: Size of the delay-study figure (inches): the legend sits below the axes.
 DELAY_STUDY_SIZE = (6.4, 4.8)
 #: Relative resolution of the falsified end in the delay-study figure's bracket search.
 BRACKET_TOL = 1e-2
-
-
-def _study_bracket(S: Any, K1: Any, lambda_range: Sequence[float], res: dict[str, Any],
-                   search: str) -> dict[str, Any]:
-    """:func:`tvof_control.bracket.bracket_study` at the study's deltas, its certified end
-    the study's best certified sigma per delta (no LMI is solved again)."""
-    from ..analysis.delays import best_certified, bracket_study  # cvxpy loads with them
-
-    ds = np.asarray(res["deltas"], dtype=float)
-    best, by = best_certified(res["certified"], ds.size)
-    return bracket_study(S, K1, lambda_range, ds, certified=best, certified_by=by,
-                         search=search, tol=BRACKET_TOL)
-
-
-def delay_study(S: Any, K1: Any, lambda_range: Sequence[float], deltas: Sequence[float] = (
-        0.0, 0.01, 0.1, 0.5), methods: Sequence[str] = ("jensen", "wirtinger"), *,
-        tol: float = 5e-3, bracket: str | None = "quick") -> Any:
-    r"""Certified delay bounds per LMI method and delay-rate bound, the exact margin and
-    the certified-vs-falsified bracket (:func:`tvof_control.analysis.delays.delay_study`).
-
-    For the observer error systems :math:`\dot\eta = S\eta - \lambda K_1\eta(t-\tau(t))`,
-    :math:`\lambda\in[\lambda_{\min},\lambda_{\max}]` (the paper's observer error (10),
-    decoupled over the Laplacian spectrum: :doc:`/theory/observer`), with
-    :math:`0\le\tau(t)\le\sigma` and :math:`|\dot\tau|\le\delta`:
-
-    * certified: for each method the largest sigma for which the delay-dependent LMI
-      (:doc:`/theory/lmi`; the paper's LMI (7) is ``method="paper"``) is feasible with
-      this ``K1``
-      (:func:`tvof_control.lmi.max_certified_delay`, bisection to ``tol``);
-    * exact margin: the smallest constant delay at which a characteristic root of
-      :math:`\det(sI - S + \lambda K_1 e^{-s\tau}) = 0` reaches the imaginary axis,
-      over the lambda range (:func:`tvof_control.spectral.observer_delay_margin`);
-    * bracket (``bracket`` not None): per delta, the best certified sigma and the
-      smallest sigma of an admissible delay signal found to destabilize
-      (:func:`tvof_control.bracket.bracket_study`, relative resolution
-      :data:`BRACKET_TOL`): the true largest stable delay bound lies between them.
-
-    Parameters
-    ----------
-    S, K1 : array_like, shape (q, q)
-        Leader matrix and observer gain.
-    lambda_range : (float, float)
-        Bounds of the Laplacian eigenvalues, ``0 < lambda_min <= lambda_max``.
-    deltas : sequence of float, shape (D,)
-        Bounds on :math:`|\dot\tau|` (each < 1; 0 means a constant delay).
-    methods : sequence of str
-        LMI methods of :func:`tvof_control.lmi.max_certified_delay`.
-    tol : float, default 5e-3
-        Bisection tolerance on sigma.
-    bracket : {"quick", "full"} or None, default "quick"
-        The falsification search (see :func:`tvof_control.bracket.bracket_study`);
-        None: no bracket.
-
-    Returns
-    -------
-    DelayStudy
-        A read-only mapping (:class:`tvof_control.analysis.delays.DelayStudy`):
-        ``"certified"``: ``{method: ndarray, shape (D,)}``, ``"margin"``: the exact
-        constant-delay margin, ``"lambda_at_margin"``, ``"deltas"`` (ndarray, shape
-        (D,)), ``"bracket"`` (the dict of :func:`~tvof_control.bracket.bracket_study`,
-        or None), ``"seconds"`` (wall time).
-
-    Raises
-    ------
-    LMIOptionError
-        An invalid delta, tolerance, method or search.
-
-    Examples
-    --------
-    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]]); K1 = 0.5 * np.eye(2)
-    >>> res = delay_study(S, K1, (0.5, 2.0), deltas=[0.0], methods=["jensen"], tol=1e-2)
-    >>> round(res["margin"], 4), res["certified"]["jensen"].round(2).tolist()
-    (0.7854, [0.69])
-    >>> b = res["bracket"]
-    >>> b["falsified"].round(4).tolist(), b["methods"], b["witness"]
-    ([0.7854], ['jensen'], ['constant delay tau = 0.785398, lambda = 2'])
-    """
-    from ..analysis.delays import delay_study as study  # cvxpy loads with the LMIs
-
-    return study(S, K1, lambda_range, deltas, methods, tol=tol, bracket=bracket)
 
 
 def _witness_label(witness: Any, margin: float) -> str:
@@ -118,49 +47,82 @@ def _witness_label(witness: Any, margin: float) -> str:
     return text
 
 
-def plot_delay_study(S: Any, K1: Any, lambda_range: Sequence[float],
-                     deltas: Sequence[float] = (0.0, 0.01, 0.1, 0.5),
-                     methods: Sequence[str] = ("jensen", "wirtinger"), ax: Any = None, *,
-                     tol: float = 5e-3, results: dict[str, Any] | None = None,
-                     sigma: float | None = None, bracket: str | None = "quick") -> TVOFPlot:
+def _study_of(study: Any, legacy: tuple[Any, ...], results: Any, bracket: Any,
+              ax: Any) -> tuple[Mapping[str, Any], Any]:
+    """(the study to draw, ax) of :func:`plot_delay_study`, from either call form."""
+    if isinstance(study, Mapping) and len(legacy) <= 1 and results is None:
+        res = study                          # plot_delay_study(study) or (study, ax)
+        if legacy:
+            if ax is not None:
+                raise PlotError("plot_delay_study: ax given twice (positionally and as ax=)")
+            ax = legacy[0]
+    elif results is not None:
+        # the call form of earlier versions, plot_delay_study(S, K1, lambda_range, ...,
+        # results=...): S, K1 and lambda_range were used only to compute
+        if len(legacy) > 5:
+            raise PlotError(f"plot_delay_study takes at most 6 positional arguments in its "
+                            f"old form (S, K1, lambda_range, deltas, methods, ax), got "
+                            f"{1 + len(legacy)}")
+        if len(legacy) == 5:
+            ax = legacy[4] if ax is None else ax
+        res = results
+        why = ("plot_delay_study(S, K1, lambda_range, ..., results=study) is deprecated: "
+               "pass the study, plot_delay_study(study) or study.plot()")
+        if not isinstance(res, Mapping) or res.get("bracket") is None and bracket is not None:
+            why += ("; the figure no longer searches the delay bracket: add it with "
+                    "tvof_control.analysis.delays.with_bracket(results, S, K1, lambda_range)")
+        warnings.warn(why, PlotDeprecationWarning, stacklevel=3)
+    else:
+        raise PlotError(
+            "plot_delay_study draws a delay study (a tvof_control.analysis.DelayStudy or a "
+            f"dict with the keys {', '.join(STUDY_KEYS)}), got {type(study).__name__}; "
+            "compute it with tvof_control.analysis.delay_study(S, K1, lambda_range, deltas, "
+            "methods) and pass it, or call its .plot()")
+    if not isinstance(res, Mapping) or any(k not in res for k in STUDY_KEYS):
+        have = sorted(res) if isinstance(res, Mapping) else type(res).__name__
+        raise PlotError(f"plot_delay_study: the study must hold the keys "
+                        f"{', '.join(STUDY_KEYS)}, got {have}")
+    if ax is not None:
+        from matplotlib.axes import Axes
+
+        if not isinstance(ax, Axes):
+            raise PlotError(f"ax must be a matplotlib Axes or None, got {type(ax).__name__}")
+    return res, ax
+
+
+def plot_delay_study(study: Any = None, *legacy: Any, ax: Any = None,
+                     sigma: float | None = None, results: Any = None, tol: Any = None,
+                     bracket: Any = "quick") -> TVOFPlot:
     r"""The design study: certified delay bounds, the delay bracket and the exact margin.
 
-    For each ``delta`` (bound on :math:`|\dot\tau|`), one bar per LMI method from 0 to
-    the largest sigma for which it certifies ``K1`` (:func:`delay_study`), and above
-    them the **bracket**: a hatched bar from the best certified sigma to the smallest
-    sigma of an admissible delay signal found to destabilize the observer error
-    systems (:func:`tvof_control.bracket.bracket_study`). The true largest stable delay
-    bound lies inside the hatched bar; the legend names, per delta, the bracket, its
-    ratio certified / falsified and the destabilizing signal (the witness). The exact
+    Draws a delay study (:func:`tvof_control.analysis.delay_study`). For each ``delta``
+    (bound on :math:`|\dot\tau|`), one bar per LMI method from 0 to the largest sigma
+    for which it certifies ``K1``, and above them the **bracket** (when the study holds
+    one): a hatched bar from the best certified sigma to the smallest sigma of an
+    admissible delay signal found to destabilize the observer error systems
+    (:func:`tvof_control.bracket.bracket_study`). The true largest stable delay bound
+    lies inside the hatched bar; the legend names, per delta, the bracket, its ratio
+    certified / falsified and the destabilizing signal (the witness). The exact
     constant-delay margin of :math:`\dot\eta = S\eta - \lambda K_1\eta(t-\tau)` over
-    the lambda range (:func:`tvof_control.spectral.observer_delay_margin`) is a
-    horizontal line: a sound LMI stays below it, and a varying delay can only lower
-    the truth. The legend's title says which falsification search was run
-    (``"quick"``: triangle and trapezoidal waves only, so the falsified end may lie
-    above the truth by more than for ``"full"``).
+    the lambda range is a horizontal line: a sound LMI stays below it, and a varying
+    delay can only lower the truth. The legend's title says which falsification search
+    was run (``"quick"``: triangle and trapezoidal waves only, so the falsified end may
+    lie above the truth by more than for ``"full"``).
 
     Parameters
     ----------
-    S, K1 : array_like, shape (q, q)
-        Leader matrix and observer gain.
-    lambda_range : (float, float)
-        Bounds of the Laplacian eigenvalues.
-    deltas : sequence of float, shape (D,)
-        Bounds on :math:`|\dot\tau|` (ignored with ``results``).
-    methods : sequence of str
-        LMI methods (ignored with ``results``).
+    study : DelayStudy or dict
+        The study (a :class:`~tvof_control.analysis.DelayStudy`, or a dict with its keys
+        ``"certified"``, ``"margin"``, ``"lambda_at_margin"``, ``"deltas"`` and optionally
+        ``"bracket"``).
     ax : matplotlib Axes, optional
-    tol : float, default 5e-3
-        Bisection tolerance.
-    results : dict, optional
-        Output of :func:`delay_study` (skips the computation). Without a
-        ``"bracket"`` entry (e.g. certified values computed elsewhere), the bracket
-        is searched here from the best certified value per delta (no LMI is solved).
     sigma : float, optional
         The delay bound the design needs, drawn as a dotted line.
-    bracket : {"quick", "full"} or None, default "quick"
-        The falsification search when the bracket is computed here; None: no
-        bracket (the certified bars and the margin only).
+    results, tol, bracket
+        The call form of earlier versions, ``plot_delay_study(S, K1, lambda_range,
+        results=study)``, still draws ``results`` with a
+        :class:`~tvof_control.errors.PlotDeprecationWarning` (``tol`` and ``bracket``
+        have no effect: the figure computes nothing); without ``results`` it is refused.
 
     Returns
     -------
@@ -169,21 +131,23 @@ def plot_delay_study(S: Any, K1: Any, lambda_range: Sequence[float],
         values, written inside the bars (the bracket starts at the top of the best
         one); ``"bracket"``: one
         BarContainer (one hatched bar per delta, from certified to falsified);
-        ``"margin"``: the horizontal Line2D; ``"sigma"``; ``data``: the study (see
-        :func:`delay_study`), with ``data["bracket"]``.
+        ``"margin"``: the horizontal Line2D; ``"sigma"``; ``data``: the study, with
+        ``data["bracket"]``.
 
     Raises
     ------
-    LMIOptionError
-        An invalid delta, tolerance, method or search.
+    PlotError
+        ``study`` is not a delay study (the old computing call form included), a key is
+        missing, ``ax`` is not a matplotlib Axes or ``sigma`` is not a finite number.
 
     Examples
     --------
     >>> import matplotlib; matplotlib.use("Agg")
-    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]]); K1 = 0.5 * np.eye(2)
     >>> res = {"certified": {"jensen": np.array([0.59]), "wirtinger": np.array([0.7])},
     ...        "margin": 0.785398, "lambda_at_margin": 2.0, "deltas": np.array([0.0])}
-    >>> out = plot_delay_study(S, K1, (0.5, 2.0), results=res, sigma=0.3)
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]]); K1 = 0.5 * np.eye(2)
+    >>> from tvof_control.analysis.delays import with_bracket
+    >>> out = plot_delay_study(with_bracket(res, S, K1, (0.5, 2.0)), sigma=0.3)
     >>> (bar,) = out["bracket"][0]                # from 0.7 (wirtinger) to the exact margin
     >>> round(float(bar.get_y()), 4), round(float(bar.get_y() + bar.get_height()), 4)
     (0.7, 0.7854)
@@ -195,12 +159,13 @@ def plot_delay_study(S: Any, K1: Any, lambda_range: Sequence[float],
     wirtinger LMI
     δ = 0: [0.7, 0.785], ratio 0.891; constant delay at the exact margin, $\lambda$ = 2
     """
-    res = dict(results) if results is not None else delay_study(
-        S, K1, lambda_range, deltas, methods, tol=tol, bracket=bracket)
-    ds = np.asarray(res["deltas"], dtype=float)
+    found, ax = _study_of(study, legacy, results, bracket, ax)
+    if sigma is not None and (isinstance(sigma, bool) or not isinstance(
+            sigma, (int, float, np.integer, np.floating)) or not np.isfinite(sigma)):
+        raise PlotError(f"sigma must be a finite delay bound or None, got {sigma!r}")
+    res = dict(found)
+    ds = np.atleast_1d(np.asarray(res["deltas"], dtype=float))
     meths = list(res["certified"])
-    if res.get("bracket") is None and bracket is not None and meths:
-        res["bracket"] = _study_bracket(S, K1, lambda_range, res, bracket)
     brk = res.get("bracket")
     ax = ax if ax is not None else _new_axes(figsize=DELAY_STUDY_SIZE)
     x = np.arange(ds.size)
@@ -255,10 +220,3 @@ def plot_delay_study(S: Any, K1: Any, lambda_range: Sequence[float],
               ncol=1, frameon=False, alignment="left")
     ax.grid(True, axis="y", alpha=0.3)
     return TVOFPlot(ax.figure, ax, art, res)
-
-
-def _estimate_study_cost(S: Any, K1: Any, lr: Sequence[float], sigma: float,
-                         delta: float, method: str) -> float:
-    from ..analysis.delays import estimate_certification_cost  # cvxpy loads with it
-
-    return estimate_certification_cost(S, K1, lr, sigma, delta, method)

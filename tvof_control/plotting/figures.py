@@ -18,6 +18,7 @@ function                           paper figure
 :func:`plot_network_roots`         rightmost network roots (directed / per-link delays)
 :func:`plot_delay_study`           certified sigma per LMI method, delay bracket
 :func:`save_all_figures`           all of the above for one scenario, to files
+                                   (:mod:`.figure_set`)
 =================================  ===============================================
 
 Indices in the API are 0-based; labels on the figures use the paper's 1-based
@@ -27,7 +28,6 @@ agent numbers (followers 1..N, leaders N+1..N+M).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -50,12 +50,7 @@ from ._common import (
     _switch_instants,
     _time_indices,
 )
-from .delays import (
-    DELAY_STUDY_SIZE,
-    _estimate_study_cost,
-    delay_study,
-    plot_delay_study,
-)
+from .delays import plot_delay_study
 from .roots import plot_characteristic_roots, plot_network_roots
 from .topology import plot_topologies
 
@@ -70,10 +65,7 @@ __all__ = [
     "plot_characteristic_roots",
     "plot_network_roots",
     "plot_delay_study",
-    "delay_study",
     "default_snapshot_times",
-    "save_all_figures",
-    "FigureFiles",
 ]
 
 
@@ -739,272 +731,3 @@ def plot_tracking_errors(sim: Any, ax: Any = None, log: bool = False,
                       None if note is None else _note_math(note))
     out.data["same_as_tracking"] = note
     return out
-
-
-# ----------------------------------------------------------------------------- to files
-class FigureFiles(list):
-    """The files :func:`save_all_figures` wrote (a list of Path) and its ``notes``.
-
-    ``notes`` maps a figure's stem to a sentence for the reader of a report, e.g.
-    ``{"formation_errors": "every C_i = I, so V_i ... equals e_i ..."}``.
-
-    Parameters
-    ----------
-    *args
-        As for ``list``: an optional iterable of paths.
-
-    Examples
-    --------
-    >>> from pathlib import Path
-    >>> files = FigureFiles([Path("out/switching.png")])
-    >>> files.notes["formation_errors"] = "skipped: it equals the tracking errors"
-    >>> [f.name for f in files], files.notes
-    (['switching.png'], {'formation_errors': 'skipped: it equals the tracking errors'})
-    """
-
-    def __init__(self, *args: Any) -> None:
-        super().__init__(*args)
-        self.notes: dict[str, str] = {}
-
-
-def _agg_figure(figsize: tuple[float, float], layout: str | None = "constrained") -> Any:
-    """A Figure on its own Agg canvas: no pyplot, no global backend change."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=figsize, layout=layout)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def save_all_figures(scenario: Any, design: Any, simulation: Any, out_dir: str | Path,
-                     formats: Sequence[str] = ("png", "pdf"), *, animation: bool = False,
-                     delay_study_mode: bool | str = "auto", snapshot_times: Any = None,
-                     dpi: int = 150, budget: float = 5.0,
-                     animation_frames: int = 30,
-                     delay_study_results: dict[str, Any] | None = None,
-                     duplicate_errors: str = "note",
-                     bracket_search: str | None = "quick") -> FigureFiles:
-    """Write every paper figure of a scenario to ``out_dir``.
-
-    Files (each in every format of ``formats``): ``topologies``, ``switching``,
-    ``snapshots`` (p >= 2; for p = 1 ``notes["snapshots"]`` says why not), ``outputs``,
-    ``observer_errors``, ``tracking_errors``,
-    ``formation_errors``, ``characteristic_roots`` (needs ``design.K1``),
-    ``delay_study`` (see ``delay_study_mode``); for a directed or per-link delay design
-    (``design.is_network``) with a K1, ``network_roots`` (:func:`plot_network_roots` at the
-    delay bounds, with the roots at the ray margin) instead of the last two;
-    ``formation.gif`` when
-    ``animation=True`` (p >= 2). Figures are drawn on private Agg canvases (the global
-    backend is left alone) and released after saving.
-
-    Parameters
-    ----------
-    scenario : Scenario or None
-        Supplies the problem and presentation extras (``extras["leader_height"]``
-        draws planar outputs in 3-D with the leaders at that height). None uses
-        ``design.problem``.
-    design : Design
-    simulation : Simulation
-    out_dir : str or Path
-        Created if needed.
-    formats : sequence of str, default ("png", "pdf")
-    animation : bool, default False
-        Also write ``formation.gif`` (Pillow).
-    delay_study_mode : bool or "auto", default "auto"
-        True: always draw the LMI delay study (jensen and wirtinger, deltas
-        0 and the problem's delta); False: never; "auto": at the problem's delta,
-        only the methods whose estimated cost (one certification timed, times
-        20 for the bisection) fits in ``budget`` seconds.
-    snapshot_times : array_like, optional
-        The instants of the snapshot panels (default :func:`default_snapshot_times`);
-        the hook for a ``--snapshot-times`` command-line option.
-    dpi : int, default 150
-        Raster resolution (PNG, GIF).
-    budget : float, default 5.0
-        Seconds allowed for the delay study in "auto" mode.
-    animation_frames : int, default 30
-        Frames of ``formation.gif``.
-    delay_study_results : dict, optional
-        Certified delays already computed (the format of :func:`delay_study`);
-        drawn as they are instead of running ``delay_study_mode`` (the bracket is
-        searched from them when they have none).
-    duplicate_errors : {"note", "skip"}, default "note"
-        When the formation errors equal the tracking errors (every ``C_i = I``):
-        "note" draws ``formation_errors`` with a note saying so, "skip" does not write
-        it. Either way the reason is in ``notes["formation_errors"]`` of the result,
-        for a report to print.
-    bracket_search : {"quick", "full"} or None, default "quick"
-        The falsification search of the delay study's certified-vs-falsified
-        bracket (:func:`plot_delay_study`); "quick" (two delay families, the
-        figure's legend says so) keeps the figure's cost to seconds; None: no
-        bracket.
-
-    Returns
-    -------
-    FigureFiles
-        A list of every file written (Path, in order), with ``notes``: figure stem ->
-        why it was drawn differently or skipped.
-
-    Raises
-    ------
-    ValueError
-        An unknown ``duplicate_errors``, or snapshot times / components the snapshot
-        figure rejects.
-
-    Examples
-    --------
-    Example 2 without its scenario's extras (planar snapshots, at 0 and 5 s), no delay
-    study:
-
-    >>> import tempfile
-    >>> import tvof_control as tv
-    >>> sc = tv.examples.example2()
-    >>> d = sc.design()
-    >>> sim = tv.simulate(d, 5.0, sc.x0, sc.z0, sc.zeta0)
-    >>> with tempfile.TemporaryDirectory() as tmp:
-    ...     files = save_all_figures(None, d, sim, tmp, formats=("png",), dpi=30,
-    ...                              snapshot_times=[0.0, 5.0], delay_study_mode=False,
-    ...                              duplicate_errors="skip")
-    >>> [f.stem for f in files]
-    ['topologies', 'switching', 'snapshots', 'outputs', 'observer_errors',
-     'tracking_errors', 'characteristic_roots']
-    >>> print(files.notes["formation_errors"])
-    the formation errors equal the tracking errors: every C_i = I, so
-    V_i = x_i - E_i (zeta + h_i) = e_i
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    problem = _problem_of(scenario) if scenario is not None else _problem_of(design)
-    extras = dict(getattr(scenario, "extras", {}) or {})
-    height = extras.get("leader_height")
-    t_final = float(np.asarray(simulation.t)[-1])
-    fmts = [f.lstrip(".").lower() for f in formats]
-    if duplicate_errors not in ("note", "skip"):
-        raise ValueError(f'duplicate_errors must be "note" or "skip", got {duplicate_errors!r}')
-    written = FigureFiles()
-
-    def save(fig: Any, stem: str) -> None:
-        for f in fmts:
-            path = out / f"{stem}.{f}"
-            fig.savefig(path, format=f, dpi=dpi)
-            written.append(path)
-        fig.clear()
-
-    n_top = len(problem.topologies)
-    fig = _agg_figure((3.2 * n_top, 3.9))
-    plot_topologies(problem, axes=[fig.add_subplot(1, n_top, j + 1) for j in range(n_top)])
-    save(fig, "topologies")
-
-    fig = _agg_figure((6.4, 2.6))
-    plot_switching_signal(problem.switching, t_final, ax=fig.add_subplot())
-    save(fig, "switching")
-
-    p = np.asarray(simulation.y).shape[-1]
-    three_d = p >= 3 or height is not None
-    if p >= 2:                       # snapshots need a plane (p = 1: see "outputs")
-        times = (default_snapshot_times(simulation) if snapshot_times is None
-                 else np.atleast_1d(np.asarray(snapshot_times, dtype=float)))
-        rows, cols = _grid_shape(times.size)
-        fig = _agg_figure((3.6 * cols + 1.5, 3.4 * rows + 0.3))
-        axs = [fig.add_subplot(rows, cols, k + 1, projection="3d" if three_d else None)
-               for k in range(times.size)]
-        plot_snapshots(simulation, problem, times, axes=axs, legend=False,
-                       leader_height=height if p == 2 else None)
-        _panel_legend(fig, *axs[0].get_legend_handles_labels())
-        save(fig, "snapshots")
-    else:
-        written.notes["snapshots"] = (
-            "not drawn: the outputs are one-dimensional (p = 1), so a formation has no "
-            "shape to show at an instant; outputs draws every agent's y(t) over time")
-
-    fig = _agg_figure((6.4, 1.6 + 1.4 * p))
-    plot_trajectories(simulation, ax=[fig.add_subplot(p, 1, c + 1) for c in range(p)],
-                      design_or_problem=problem)
-    save(fig, "outputs")
-
-    for stem, kw in (("observer_errors", None), ("tracking_errors", {"kind": "tracking"}),
-                     ("formation_errors", {"kind": "formation"})):
-        if stem == "formation_errors":
-            same = _formation_equals_tracking(simulation, _Context(simulation, problem))
-            if same is not None:
-                written.notes[stem] = same
-                if duplicate_errors == "skip":
-                    continue
-        fig = _agg_figure((6.4, 3.4))
-        if kw is None:
-            plot_observer_errors(simulation, fig.add_subplot(), log=True,
-                                 design_or_problem=problem)
-        else:
-            plot_tracking_errors(simulation, fig.add_subplot(), log=True,
-                                 design_or_problem=problem, **kw)
-        save(fig, stem)
-
-    K1 = getattr(design, "K1", None)
-    if K1 is not None and (problem.directed or not problem.uniform_delay):
-        # no real lambda range: the exact analysis is the network one (design.network)
-        why = ("the problem is directed or has per-link delays, so the roots do not split "
-               "over real Laplacian eigenvalues")
-        written.notes["characteristic_roots"] = (
-            f"not drawn: {why}; network_roots shows the exact network roots instead")
-        written.notes["delay_study"] = (
-            f"not drawn: {why}; the exact network analysis is design.network and the "
-            "network certificate design.certificate")
-        net = getattr(design, "network", None)
-        theta = net.margin[0] if net is not None else np.nan
-        fig = _agg_figure((6.0, 4.4))
-        plot_network_roots(design if hasattr(type(design), "network_margin") else problem,
-                           ax=fig.add_subplot(), K1=K1,
-                           margin=bool(np.isfinite(theta) and theta > 0))
-        save(fig, "network_roots")
-    elif K1 is not None:
-        S, lr, sigma = problem.S, problem.lambda_range, problem.delay.sigma
-        lams = np.unique(np.round(np.concatenate([G.eigenvalues for G in problem.topologies]),
-                                  10))
-        fig = _agg_figure((6.0, 4.4))
-        plot_characteristic_roots(S, K1, lams, sigma, ax=fig.add_subplot())
-        save(fig, "characteristic_roots")
-
-        methods: list[str] = []
-        if delay_study_results is not None:
-            fig = _agg_figure(DELAY_STUDY_SIZE)
-            plot_delay_study(S, K1, lr, ax=fig.add_subplot(), results=delay_study_results,
-                             sigma=sigma, bracket=bracket_search)
-            save(fig, "delay_study")
-            delay_study_mode = False
-        if delay_study_mode is True:
-            deltas: tuple[float, ...] = tuple(sorted({0.0, float(problem.delay.delta)}))
-            methods = ["jensen", "wirtinger"]
-        elif delay_study_mode == "auto":
-            # One delta; a bisection to 2 % of the margin takes about 7 solves, and the
-            # solves near the feasibility boundary are about 3 times slower than at sigma.
-            deltas = (float(problem.delay.delta),)
-            est = 20 * _estimate_study_cost(S, K1, lr, sigma, problem.delay.delta, "jensen")
-            if est <= budget:
-                methods.append("jensen")
-                # The Wirtinger LMI is larger (about 5 to 10 times slower): time it only
-                # when it may fit.
-                if est + 5 * est <= budget:
-                    est_w = 20 * _estimate_study_cost(S, K1, lr, sigma, problem.delay.delta,
-                                                      "wirtinger")
-                    if est + est_w <= budget:
-                        methods.append("wirtinger")
-        if methods:
-            fig = _agg_figure(DELAY_STUDY_SIZE)
-            plot_delay_study(S, K1, lr, deltas, methods, ax=fig.add_subplot(), tol=2e-2,
-                             sigma=sigma, bracket=bracket_search)
-            save(fig, "delay_study")
-
-    if animation and p >= 2:
-        from .animation import animate_formation, save_animation
-
-        fig = _agg_figure((5.6, 4.8), layout=None)    # a layout engine per frame is slow
-        ax = fig.add_subplot(projection="3d" if three_d else None)
-        anim = animate_formation(simulation, problem, ax=ax, frames=animation_frames,
-                                 interval=120,
-                                 leader_height=height if p == 2 else None)
-        path = out / "formation.gif"
-        save_animation(anim, path, dpi=min(dpi, 80))
-        written.append(path)
-        fig.clear()
-    return written

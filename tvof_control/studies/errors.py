@@ -4,13 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from ..errors import TVOFError, TVOFWarning
+from ..errors import StudyError, TVOFWarning
 
 __all__ = ["SkipPoint", "StudyError", "StudyStoreError", "StudyWarning", "StudyInterrupted"]
-
-
-class StudyError(TVOFError, ValueError):
-    """A study definition, study file or option is invalid."""
 
 
 class StudyStoreError(StudyError):
