@@ -1,25 +1,32 @@
-"""tvof_control.analysis.delay_study computes what plotting.figures.delay_study computes,
-as a DelayStudy object (issue 19: computing apart from presenting)."""
+"""tvof_control.analysis.delay_study: the certified bounds are those of the LMI bisection, the
+margin the exact one, as a DelayStudy object (issue 19: computing apart from presenting);
+with_bracket adds the bracket to certified values computed elsewhere."""
 
 import numpy as np
 import pytest
 
 from tvof_control.analysis import DelayStudy, delay_study, estimate_certification_cost
-from tvof_control.plotting.figures import delay_study as figures_delay_study
+from tvof_control.analysis.delays import with_bracket
+from tvof_control.lmi import max_certified_delay
 
 S = np.array([[0.0, 1.0], [-1.0, 0.0]])
 K1 = 0.5 * np.eye(2)
 LR = (0.5, 2.0)
 
 
-def test_same_numbers_as_the_figure_helper():
+def test_same_numbers_as_the_bisection_and_the_bracket_added_later():
     new = delay_study(S, K1, LR, deltas=[0.0, 0.1], methods=["jensen"], tol=1e-2)
-    old = figures_delay_study(S, K1, LR, deltas=[0.0, 0.1], methods=["jensen"], tol=1e-2)
-    assert isinstance(new, DelayStudy) and set(new) == set(old)
-    np.testing.assert_array_equal(new.certified["jensen"], old["certified"]["jensen"])
-    assert new.margin == old["margin"] and new.lambda_at_margin == old["lambda_at_margin"]
-    np.testing.assert_array_equal(new.deltas, old["deltas"])
-    np.testing.assert_array_equal(new.bracket["falsified"], old["bracket"]["falsified"])
+    assert isinstance(new, DelayStudy)
+    bisected = [max_certified_delay(S, K1, LR, d, "jensen", tol=1e-2, sigma_max=new.margin)
+                for d in (0.0, 0.1)]
+    np.testing.assert_array_equal(new.certified["jensen"], bisected)
+    np.testing.assert_array_equal(new.deltas, [0.0, 0.1])
+    # the bracket searched from the certified values alone (no LMI solved) is the same
+    bare = {k: new[k] for k in ("certified", "margin", "lambda_at_margin", "deltas")}
+    later = with_bracket(bare, S, K1, LR)
+    assert later.margin == new.margin and later.lambda_at_margin == new.lambda_at_margin
+    np.testing.assert_array_equal(later.bracket["falsified"], new.bracket["falsified"])
+    assert with_bracket(bare, S, K1, LR, None).bracket is None
     # exact constant-delay margin of eta' = S eta - 2 * 0.5 eta(t - tau): pi / 4
     assert new.margin == pytest.approx(np.pi / 4, rel=1e-9)
     # certified below the exact margin, and the bracket's falsified end at it (delta = 0)

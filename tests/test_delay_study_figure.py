@@ -19,8 +19,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
+from tvof_control.analysis.delays import with_bracket  # noqa: E402
 from tvof_control.bracket import DelayWitness, bracket_study  # noqa: E402
 from tvof_control.certificate import LMIOptionError  # noqa: E402
+from tvof_control.errors import PlotDeprecationWarning, PlotError  # noqa: E402
 from tvof_control.plotting import plot_delay_study  # noqa: E402
 
 S = np.array([[0.0, 1.0], [-1.0, 0.0]])
@@ -41,7 +43,7 @@ def _legend_texts(plot):
 def test_bracket_bar_from_best_certified_to_the_exact_margin():
     res = {"certified": {"jensen": np.array([0.55]), "wirtinger": np.array([0.7])},
            "margin": math.pi / 4, "lambda_at_margin": 2.0, "deltas": np.array([0.0])}
-    out = plot_delay_study(S, K1, LR, results=res, sigma=0.06)
+    out = plot_delay_study(with_bracket(res, S, K1, LR), sigma=0.06)
     b = out.data["bracket"]
     # the best certified value is the bottom, the exact margin (closed form) the top
     assert b["methods"] == ["wirtinger"] and b["searched"].tolist() == [0]
@@ -70,7 +72,7 @@ def test_given_bracket_names_periodic_witnesses_and_missing_ones():
            "exact_margin": 6.1726, "search": "full"}
     res = {"certified": {"bessel-legendre N=2": brk["certified"]}, "margin": 6.1726,
            "lambda_at_margin": 1.0, "deltas": brk["deltas"], "bracket": brk}
-    out = plot_delay_study(None, None, None, results=res)    # nothing is computed
+    out = plot_delay_study(res)                              # nothing is computed
     tops = [p.get_y() + p.get_height() for p in out["bracket"][0].patches]
     assert tops == pytest.approx([6.1726, 4.457, 2.28])       # an inf end: no bar
     texts = _legend_texts(out)
@@ -85,10 +87,31 @@ def test_given_bracket_names_periodic_witnesses_and_missing_ones():
 def test_no_bracket_draws_bars_and_margin_only():
     res = {"certified": {"jensen": np.array([0.55, 0.5])}, "margin": math.pi / 4,
            "lambda_at_margin": 2.0, "deltas": np.array([0.0, 0.5])}
-    out = plot_delay_study(S, K1, LR, results=res, bracket=None)
+    out = plot_delay_study(res)
     assert out["bracket"] == [] and out.data.get("bracket") is None
     assert out.legend.get_title().get_text() == ""
     assert len(out["bars"][0].patches) == 2
+
+
+def test_the_old_call_forms_warn_or_name_the_function_that_computes():
+    res = {"certified": {"jensen": np.array([0.55])}, "margin": math.pi / 4,
+           "lambda_at_margin": 2.0, "deltas": np.array([0.0])}
+    with pytest.warns(PlotDeprecationWarning, match=r"pass the study.*no longer searches "
+                                                    r"the delay bracket.*with_bracket"):
+        out = plot_delay_study(S, K1, LR, results=res, sigma=0.06)
+    assert out["bracket"] == [] and out["sigma"][0].get_ydata()[0] == 0.06
+    with pytest.raises(PlotError, match=r"draws a delay study.*got ndarray.*"
+                                        r"tvof_control\.analysis\.delay_study\(S, K1"):
+        plot_delay_study(S, K1, LR, deltas=[0.0], methods=["jensen"])
+    with pytest.raises(PlotError, match="must hold the keys certified, margin, "
+                                        "lambda_at_margin, deltas, got \\['certified'\\]"):
+        plot_delay_study({"certified": {}})
+    with pytest.raises(PlotError, match="sigma must be a finite delay bound or None, got nan"):
+        plot_delay_study(res, sigma=float("nan"))
+    with pytest.raises(PlotError, match="ax must be a matplotlib Axes or None, got str"):
+        plot_delay_study(res, "left")
+    fig, ax = plt.subplots()
+    assert plot_delay_study(res, ax).ax is ax                # (study, ax) positionally
 
 
 def test_bracket_study_per_delta_certified_values_are_checked():

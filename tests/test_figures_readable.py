@@ -34,6 +34,7 @@ from matplotlib.transforms import Bbox  # noqa: E402
 
 import tvof_control as tv  # noqa: E402
 from tvof_control import plotting as tp  # noqa: E402
+from tvof_control.analysis.delays import with_bracket  # noqa: E402
 from tvof_control.plotting._labels import parameter_label  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -248,7 +249,7 @@ def test_delay_study_values_do_not_collide_with_the_bracket():
     K1 = 0.5 * np.eye(2)
     res = {"certified": {"jensen": np.array([0.55]), "wirtinger": np.array([0.7])},
            "margin": math.pi / 4, "lambda_at_margin": 2.0, "deltas": np.array([0.0])}
-    out = tp.plot_delay_study(S, K1, (0.5, 2.0), results=res, sigma=0.06)
+    out = tp.plot_delay_study(with_bracket(res, S, K1, (0.5, 2.0)), sigma=0.06)
     r = _renderer(out.figure)
     (bracket,) = out["bracket"][0].patches
     bb = bracket.get_window_extent(r)

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 import tvof_control as tv
-from tvof_control.errors import GainError, ShapeError
+from tvof_control.analysis import figure_results, network_roots
+from tvof_control.errors import GainError, PlotError, ShapeError
 from tvof_control.model import Topology, TVOFProblem
 from tvof_control.network_lmi import network_data
 from tvof_control.plotting import PlotWarning, plot_network_roots, save_all_figures
@@ -47,7 +48,7 @@ def _relative_smin(problem, K1, p, taus, s):
 
 def test_plotted_points_are_the_spectral_roots(directed):
     sc, d = directed
-    out = plot_network_roots(d, n_roots=14)
+    out = plot_network_roots(network_roots(d, n_roots=14))
     nd = network_data(d.problem)
     assert len(out["roots"]) == len(d.problem.topologies) == 2
     for p, coll in enumerate(out["roots"]):
@@ -71,7 +72,7 @@ def test_plotted_points_are_the_spectral_roots(directed):
 
 def test_roots_at_the_network_margin_sit_on_the_axis(directed):
     sc, d = directed
-    out = plot_network_roots(d, margin=True)
+    out = plot_network_roots(network_roots(d, margin=True))
     theta, where = d.network_margin
     assert out.data["theta_star"] == theta and theta > 1
     assert out.data["margin_topology"] == [t.name for t in d.problem.topologies].index(where)
@@ -92,7 +93,7 @@ def test_roots_at_the_network_margin_sit_on_the_axis(directed):
 
 def test_legend_names_the_topologies_and_the_margin(directed):
     sc, d = directed
-    out = plot_network_roots(d, margin=True)
+    out = plot_network_roots(network_roots(d, margin=True))
     texts = [t.get_text() for t in out.legend.get_texts()]
     assert texts[0].startswith("ring: ") and texts[1].startswith("reverse ring: ")
     assert texts[2].startswith("ring at ") and f"{d.network_margin[0]:.4g}" in texts[2]
@@ -106,8 +107,8 @@ def test_unnamed_topologies_are_numbered_from_one_and_k1_is_required(directed):
                                directed=True)
     problem = TVOFProblem(pr.followers, pr.leaders, ring, pr.delay, pr.formation)
     with pytest.raises(GainError, match="needs an observer gain: K1 is not set"):
-        plot_network_roots(problem)
-    out = plot_network_roots(problem, K1=sc.K1, sigmas=0.2)
+        network_roots(problem)
+    out = plot_network_roots(network_roots(problem, K1=sc.K1, sigmas=0.2))
     assert out.data["labels"] == ("topology 1",)
     assert out.legend.get_texts()[0].get_text().startswith("topology 1: ")
     # a float is the delay of every group; the roots are those of the ring at (0.2, 0.2)
@@ -116,27 +117,48 @@ def test_unnamed_topologies_are_numbered_from_one_and_k1_is_required(directed):
     np.testing.assert_allclose(_points(out["roots"][0]), ref.roots, atol=1e-12)
     assert "(0.2, 0.2) s" in out.ax.get_title()
     with pytest.raises(ShapeError, match=r"one constant delay per delay group \(2\), got 3"):
-        plot_network_roots(problem, K1=sc.K1, sigmas=[0.1, 0.2, 0.3])
+        network_roots(problem, K1=sc.K1, sigmas=[0.1, 0.2, 0.3])
 
 
 def test_an_unstable_gain_warns_instead_of_drawing_margin_roots(directed):
     sc, d = directed
     with pytest.warns(PlotWarning, match=r"theta\* = 0 \(ring\): unstable without delay"):
-        out = plot_network_roots(sc.problem, K1=-sc.K1, margin=True)
+        out = plot_network_roots(network_roots(sc.problem, K1=-sc.K1, margin=True))
     assert out["margin_roots"] == [] and out.data["abscissa"].max() > 0
 
 
-def test_a_paper_class_design_points_to_plot_characteristic_roots():
+def test_a_paper_class_design_points_to_observer_roots():
     d = tv.examples.example1().design()
-    with pytest.raises(GainError, match=r"paper's class.*use plot_characteristic_roots\("):
-        plot_network_roots(d)
+    with pytest.raises(GainError, match=r"paper's class.*use observer_roots\("):
+        network_roots(d)
+
+
+def test_the_figure_computes_nothing_and_names_the_function_that_does(directed):
+    sc, d = directed
+    with pytest.raises(PlotError, match=r"draws a TopologyRoots result.*got Design.*"
+                                        r"tvof_control\.analysis\.network_roots\(design"):
+        plot_network_roots(d, margin=True)
+    r = network_roots(d)
+    with pytest.raises(PlotError, match=r"takes the roots, ax and zoom only, got margin.*"
+                                        r"computed .* by tvof_control\.analysis\.network_roots"):
+        plot_network_roots(r, margin=True)
+    with pytest.raises(PlotError, match="zoom must be True or False, got 'yes'"):
+        plot_network_roots(r, zoom="yes")
+    with pytest.raises(PlotError, match="ax must be a matplotlib Axes or None, got int"):
+        plot_network_roots(r, 3)
+    with pytest.raises(GainError, match="margin must be True or False"):
+        network_roots(d, margin="no")
+    with pytest.raises(tv.DelayError, match="real delays"):
+        network_roots(d, sigmas=[0.1j, 0.2])
+    with pytest.raises(tv.DelayError, match="finite delays >= 0"):
+        network_roots(d, sigmas=[np.nan, 0.2])
 
 
 def test_save_all_figures_draws_network_roots_for_network_designs(directed, tmp_path):
     sc, d = directed
     sim = tv.simulate(d, 0.3, sc.x0, sc.z0, sc.zeta0, backend="numpy")
     files = save_all_figures(sc, d, sim, tmp_path, formats=("png",), dpi=30,
-                             delay_study_mode=False)
+                             results=figure_results(d))
     stems = [f.stem for f in files]
     assert "network_roots" in stems and "characteristic_roots" not in stems
     assert (tmp_path / "network_roots.png").stat().st_size > 1000

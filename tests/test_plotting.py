@@ -271,12 +271,30 @@ def test_error_plots_log_scale_and_switch_marks(ex1):
 def test_characteristic_roots_marks_imaginary_axis(ex1):
     sc, _, _ = ex1
     lams = [0.697224, 2.0, 6.0]
-    res = tp.plot_characteristic_roots(sc.problem.S, sc.K1, lams, 0.06)
+    roots = tv.analysis.observer_roots(sc.problem.S, sc.K1, lams, 0.06)
+    res = tp.plot_characteristic_roots(roots)
+    # the drawn points are the spectral module's roots, lambda by lambda
+    for lam, coll in zip(lams, res["roots"], strict=True):
+        xy = np.asarray(coll.get_offsets(), dtype=float)
+        ref = tv.spectral.observer_error_roots(sc.problem.S, sc.K1, lam, 0.06)[:12]
+        np.testing.assert_allclose(xy[:, 0] + 1j * xy[:, 1], ref, rtol=0, atol=1e-12)
     assert len(res["roots"]) == 3 and len(res["imaginary_axis"]) == 1
     assert list(res["imaginary_axis"][0].get_xdata()) == [0, 0]
     # SPEC section 7: for tau <= 0.06 the rightmost root has real part about -0.189
     assert res.data["abscissa"].max() == pytest.approx(-0.189, abs=0.01)
     assert res.ax.get_xlim()[1] > 0
+    # the figure computes nothing: the old computing call form names the function that does
+    with pytest.raises(tv.errors.PlotError, match=r"draws a CharacteristicRoots result.*"
+                                                  r"observer_roots\(S, K1, lambda_values"):
+        tp.plot_characteristic_roots(sc.problem.S, sc.K1, lams, 0.06)
+    with pytest.raises(tv.errors.PlotError, match="zoom must be True or False"):
+        tp.plot_characteristic_roots(roots, zoom=None)
+    with pytest.raises(tv.errors.ShapeError, match="real Laplacian eigenvalues"):
+        tv.analysis.observer_roots(sc.problem.S, sc.K1, [1j], 0.06)
+    with pytest.raises(tv.errors.DelayError, match="finite real delay >= 0, got -1"):
+        tv.analysis.observer_roots(sc.problem.S, sc.K1, lams, -1)
+    with pytest.raises(tv.errors.GainError, match="n_roots must be a positive integer"):
+        tv.analysis.observer_roots(sc.problem.S, sc.K1, lams, 0.06, n_roots=2.5)
 
 
 def test_delay_study_bars_and_margin(ex1):
@@ -284,14 +302,13 @@ def test_delay_study_bars_and_margin(ex1):
     pr = sc.problem
     fake = {"certified": {"jensen": np.array([0.5, 0.45]), "wirtinger": np.array([0.58, 0.5])},
             "margin": 0.605, "lambda_at_margin": 6.0, "deltas": np.array([0.0, 0.1])}
-    res = tp.plot_delay_study(pr.S, sc.K1, pr.lambda_range, results=fake, sigma=0.06,
-                              bracket=None)
+    res = tp.plot_delay_study(fake, sigma=0.06)
     assert len(res["bars"]) == 2 and all(len(b) == 2 for b in res["bars"])
     assert res["margin"][0].get_ydata()[0] == pytest.approx(0.605)
     # one real (cheap) study: a sound certificate stays below the exact margin, and the
     # bracket runs from it to a falsified bound no larger than the margin
-    real = tp.plot_delay_study(pr.S, sc.K1, pr.lambda_range, deltas=[0.01],
-                               methods=["jensen"], tol=5e-2)
+    real = tv.analysis.delay_study(pr.S, sc.K1, pr.lambda_range, deltas=[0.01],
+                                   methods=["jensen"], tol=5e-2).plot()
     c = real.data["certified"]["jensen"][0]
     assert 0.06 < c < real.data["margin"] == pytest.approx(0.605, abs=2e-3)
     b = real.data["bracket"]
@@ -340,14 +357,15 @@ def test_save_all_figures_files_valid_and_not_blank(ex1, tmp_path, monkeypatch):
     # the certified delays as the CLI hands them over: the figure adds the bracket
     cli = {"certified": {"wirtinger": np.array([0.59]), "jensen": np.array([0.51])},
            "margin": 0.6049883, "lambda_at_margin": 6.0, "deltas": np.array([0.01])}
-    from tvof_control.plotting import figures
+    from tvof_control.plotting import figure_set
 
     drawn = []
-    real_study = figures.plot_delay_study
-    monkeypatch.setattr(figures, "plot_delay_study",
+    real_study = figure_set.plot_delay_study
+    monkeypatch.setattr(figure_set, "plot_delay_study",
                         lambda *a, **k: drawn.append(real_study(*a, **k)) or drawn[-1])
+    results = tv.analysis.figure_results(d, delay_study_results=cli)
     files = tp.save_all_figures(sc, d, sim, tmp_path, animation=True, animation_frames=3,
-                                dpi=60, delay_study_results=cli)
+                                dpi=60, results=results)
     assert plt.get_fignums() == before and matplotlib.get_backend() == backend
     stems = {f.stem for f in files}
     assert {"topologies", "switching", "snapshots", "outputs", "observer_errors",
@@ -386,7 +404,7 @@ def test_save_all_figures_plane_example_with_real_simulation(tmp_path, monkeypat
     n = res.data["norms"]
     assert n[-1].max() < n[0].max()
     # "auto" delay study: a cheap jensen LMI is drawn, a wirtinger one too slow is skipped
-    from tvof_control.plotting import figures
+    from tvof_control.analysis import figure_inputs
 
     timed = []
 
@@ -394,14 +412,11 @@ def test_save_all_figures_plane_example_with_real_simulation(tmp_path, monkeypat
         timed.append(method)
         return 0.01 if method == "jensen" else 1.0
 
-    drawn = []
-    real_study = figures.plot_delay_study
-    monkeypatch.setattr(figures, "_estimate_study_cost", fake_cost)
-    monkeypatch.setattr(figures, "plot_delay_study",
-                        lambda *a, **k: drawn.append(a[4]) or real_study(*a, **k))
-    files = tp.save_all_figures(sc, d, sim, tmp_path, formats=("png",), dpi=50,
+    monkeypatch.setattr(figure_inputs, "estimate_certification_cost", fake_cost)
+    results = tv.analysis.figure_results(d)
+    files = tp.save_all_figures(sc, d, sim, tmp_path, formats=("png",), dpi=50, results=results,
                                 duplicate_errors="skip", snapshot_times=[0.0, 10.0, 20.0])
-    assert timed == ["jensen", "wirtinger"] and drawn == [["jensen"]]
+    assert timed == ["jensen", "wirtinger"] and list(results.delay_study.certified) == ["jensen"]
     stems = {f.stem for f in files}
     assert "delay_study" in stems and "tracking_errors" in stems
     assert "formation_errors" not in stems and "C_i = I" in files.notes["formation_errors"]
@@ -427,7 +442,7 @@ def test_save_all_figures_single_output_skips_snapshots(tmp_path):
     sim = tv.simulate(d, 5.0, [np.zeros(2), np.zeros(2)], np.array([[1.0, 0.0]]),
                       t_eval=np.linspace(0, 5, 101))
     files = tp.save_all_figures(None, d, sim, tmp_path, formats=("png",), animation=True,
-                                delay_study_mode=False, dpi=40)
+                                dpi=40)
     stems = {f.stem for f in files}
     assert "outputs" in stems and "snapshots" not in stems and "formation" not in stems
     assert files.notes["snapshots"].startswith("not drawn: the outputs are one-dimensional")
@@ -437,7 +452,7 @@ def test_save_all_figures_single_output_skips_snapshots(tmp_path):
 
 def test_figures_and_animation_share_helpers_without_an_import_circle():
     """animation, topology and delays import only _common (roots also topology's warning
-    class); figures imports animation lazily."""
+    class); figure_set, the figure set, imports the figure modules at its top."""
     import ast
     from pathlib import Path
 
@@ -453,8 +468,9 @@ def test_figures_and_animation_share_helpers_without_an_import_circle():
     assert imports("roots", False) <= {"_common", "topology"}   # topology's PlotWarning
     assert imports("delays", False) <= {"_common"}
     assert imports("_common", False) == set()
-    assert imports("figures", True) == {"_common", "topology", "roots", "delays"}
-    assert "animation" in imports("figures", False)           # inside save_all_figures
+    assert imports("figures", False) == {"_common", "topology", "roots", "delays"}
+    assert imports("figure_set", False) == {"_common", "animation", "delays", "figures",
+                                            "roots", "topology"}
 
 
 def test_tvofplot_is_a_controlplot_with_2d_axes_and_lines(ex1):

@@ -6,7 +6,7 @@ an LMI certificate and a destabilizing admissible delay signal (a Floquet witnes
 observer gain over a grid of delay-rate bounds, as a result object (:class:`DelayStudy`)
 that plotting draws; :mod:`~tvof_control.analysis.roots` computes the characteristic roots
 the root figures draw (:class:`CharacteristicRoots`, :class:`TopologyRoots`);
-:mod:`~tvof_control.analysis.figure_results` computes everything the paper's figure set
+:mod:`~tvof_control.analysis.figure_inputs` computes everything the paper's figure set
 needs beyond the simulation (:class:`FigureResults`)."""
 
 from .bracket import (
@@ -18,7 +18,7 @@ from .bracket import (
     floquet_multiplier,
 )
 from .delays import BRACKET_TOL, DelayStudy, delay_study, estimate_certification_cost
-from .figure_results import FigureResults, figure_results
+from .figure_inputs import FigureResults, figure_results
 from .roots import CharacteristicRoots, TopologyRoots, network_roots, observer_roots
 
 __all__ = [

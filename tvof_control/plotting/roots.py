@@ -30,6 +30,15 @@ def _root_set(obj: Any, fields: tuple[str, ...], func: str, cls: str, how: str) 
             f"{type(obj).__name__}; compute it with {how} and pass it, or call its .plot()")
 
 
+def _no_legacy(func: str, args: tuple[Any, ...], kwargs: dict[str, Any], maker: str) -> None:
+    """Refuse the arguments of the old computing call form, naming where they go now."""
+    if args or kwargs:
+        what = ", ".join([f"{len(args)} more positional"] * bool(args) + sorted(kwargs))
+        raise PlotError(f"{func} takes the roots, ax and zoom only, got {what}: the roots "
+                        f"are computed (with n_roots, sigmas, K1, margin, ...) by "
+                        f"tvof_control.analysis.{maker}")
+
+
 def _check_zoom(zoom: Any) -> None:
     if not isinstance(zoom, (bool, np.bool_)):
         raise PlotError(f"zoom must be True or False, got {zoom!r}")
@@ -45,7 +54,8 @@ def _zoom_to(ax: Any, dom: np.ndarray) -> None:
 
 
 # ----------------------------------------------------------------------------- spectra
-def plot_characteristic_roots(roots: Any, ax: Any = None, *, zoom: bool = True) -> TVOFPlot:
+def plot_characteristic_roots(roots: Any, ax: Any = None, *legacy: Any, zoom: bool = True,
+                              **legacy_kw: Any) -> TVOFPlot:
     r"""Rightmost characteristic roots of ``eta' = S eta - lambda K1 eta(t - tau)``.
 
     Draws a :class:`~tvof_control.analysis.CharacteristicRoots`
@@ -96,6 +106,7 @@ def plot_characteristic_roots(roots: Any, ax: Any = None, *, zoom: bool = True) 
     _root_set(roots, ("lambdas", "roots", "tau", "q"), "plot_characteristic_roots",
               "CharacteristicRoots", "tvof_control.analysis.observer_roots(S, K1, "
               "lambda_values, tau)")
+    _no_legacy("plot_characteristic_roots", legacy, legacy_kw, "observer_roots")
     _check_zoom(zoom)
     import matplotlib as mpl
 
@@ -141,7 +152,8 @@ def _axes_or_new(ax: Any) -> Any:
 NETWORK_MARKERS = ("o", "x", "s", "^", "D", "v", "P", "*")
 
 
-def plot_network_roots(roots: Any, ax: Any = None, *, zoom: bool = True) -> TVOFPlot:
+def plot_network_roots(roots: Any, ax: Any = None, *legacy: Any, zoom: bool = True,
+                       **legacy_kw: Any) -> TVOFPlot:
     r"""Rightmost exact roots of the network observer error, one marker per topology.
 
     Draws a :class:`~tvof_control.analysis.TopologyRoots`
@@ -209,6 +221,7 @@ def plot_network_roots(roots: Any, ax: Any = None, *, zoom: bool = True) -> TVOF
     _root_set(roots, ("labels", "sigmas", "roots", "residuals", "theta_star",
                       "margin_topology", "margin_roots", "margin"), "plot_network_roots",
               "TopologyRoots", "tvof_control.analysis.network_roots(design, margin=True)")
+    _no_legacy("plot_network_roots", legacy, legacy_kw, "network_roots")
     _check_zoom(zoom)
     import matplotlib as mpl
 
