@@ -62,11 +62,12 @@ import sys
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .. import __version__
-from ..errors import LMIInfeasibleError, TVOFError
+from ..errors import LMIInfeasibleError, StudyError, TVOFError
 from ..studies.cli import add_study_parser  # design studies (dask/xarray load when run)
 from .report import _OutputFolder, _run_to_folder
 from .run import (
@@ -83,6 +84,7 @@ from .run import (
     _load,
     _Missing,
     _one_line,
+    _optional,
     _os_message,
     _Out,
     _Run,
@@ -374,8 +376,17 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--overwrite", action="store_true", help="replace an existing NAME.toml")
     exp.set_defaults(func=_cmd_examples_export)
 
-    add_study_parser(sub)
+    add_study_parser(sub, draw_chart=_draw_chart)
     return parser
+
+
+def _draw_chart(ds: Any, chart: dict[str, Any]) -> Any:
+    """One chart of ``tvof-control study`` (the studies draw nothing themselves)."""
+    try:
+        plots = _optional("tvof_control.plotting.studies", "the charts need matplotlib")
+    except _Missing as exc:                      # the chart is skipped with this note
+        raise StudyError(str(exc)) from None
+    return plots.plot_chart(ds, chart)
 
 
 # --------------------------------------------------------------------------- entry point

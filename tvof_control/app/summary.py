@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import math
 import os
 import re
-import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -14,12 +12,16 @@ import numpy as np
 
 from .. import __version__
 from ..model.naming import ProblemInfo
+from ..synthesis.display import DIRECTED_NOTE as _DIRECTED
+from ..synthesis.display import design_text_lines
 from ..utils.jsonio import to_json
+from ..utils.plain import num as _num
+from ..utils.plain import nums as _nums
+from ..utils.plain import wrap as _wrap
 from ..utils.text import MAX_AGENTS
 from .run import (
     _NUMBERING,
     _REFERENCE,
-    WIDTH,
     _bracket_json,
     _errors_at,
     _report_times,
@@ -176,28 +178,6 @@ def summary_json(run: _Run) -> dict[str, Any]:
 
 # --------------------------------------------------------------------------- text builder
 
-_DIRECTED = ("directed topologies: the Laplacian spectra are complex, so there is no real "
-             "eigenvalue range (see the docs page theory/generalized)")
-
-
-def _num(x: Any, digits: int = 4) -> str:
-    """A number for people: ``0.2712``, ``-1+2j``, ``inf``; tiny round-off as 0."""
-    z = complex(x)
-    if z.imag != 0:
-        re_, im = _num(z.real, digits), _num(abs(z.imag), digits)
-        return f"{re_}{'-' if z.imag < 0 else '+'}{im}j"
-    v = float(z.real)
-    if not math.isfinite(v):
-        return str(v)
-    return "0" if v == 0 else f"{v:.{digits}g}"
-
-
-def _nums(values: Any, digits: int = 4, cap: int = 12) -> str:
-    vals = list(np.ravel(np.asarray(values)))
-    text = ", ".join(_num(v, digits) for v in vals[:cap])
-    return text + (f", ... ({len(vals) - cap} more)" if len(vals) > cap else "")
-
-
 def _listing(items: Sequence[Any], cap: int = MAX_AGENTS) -> str:
     items = [str(x) for x in items]
     if len(items) <= cap:
@@ -210,26 +190,6 @@ def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
     return mask
-
-
-def _wrap(text: str, indent: str = "  ", more: str | None = None) -> list[str]:
-    """``text`` in lines of at most :data:`WIDTH` characters."""
-    more = indent + "  " if more is None else more
-    return textwrap.wrap(text, WIDTH, initial_indent=indent, subsequent_indent=more,
-                         break_on_hyphens=False) or [indent.rstrip()]
-
-
-def _matrix_lines(name: str, a: Any, indent: str = "    ") -> list[str]:
-    """``name =`` and the rows of a matrix, aligned; too wide: its shape only."""
-    a = np.atleast_2d(np.asarray(a, dtype=float))
-    big = float(np.abs(a).max(initial=0.0)) if a.size else 0.0
-    a = np.where(np.abs(a) <= 1e-12 * max(1.0, big), 0.0, a)
-    cells = [[_num(v) for v in row] for row in a]
-    w = max((len(c) for row in cells for c in row), default=1)
-    rows = [indent + "  " + "  ".join(c.rjust(w) for c in row) for row in cells]
-    if a.shape[0] > 12 or any(len(r) > WIDTH for r in rows):
-        return [f"{indent}{name}: {a.shape[0]} x {a.shape[1]} matrix (in summary.json)"]
-    return [f"{indent}{name} ="] + rows
 
 
 def _follower_prefixes(problem: Any, info: ProblemInfo) -> list[tuple[str, str]]:
@@ -297,84 +257,8 @@ def _check_lines(run: _Run) -> list[str]:
     return lines
 
 
-def _delay_text(delay: Any) -> str:
-    kind = "constant" if getattr(delay, "is_constant", False) else "time-varying"
-    return (f"{kind}, 0 <= tau(t) <= sigma = {delay.sigma:g} s, |tau'(t)| <= delta = "
-            f"{delay.delta:g}")
-
-
 def _design_lines(run: _Run) -> list[str]:
-    d, info = run.design, run.info
-    pr = d.problem
-    lines = [f"Design (Algorithm 1): N = {pr.N} followers, M = {pr.M} leaders, q = {pr.q}, "
-             f"p = {pr.p}"]
-    lines += _wrap(f"followers: {_listing(info.follower_names)}; leaders: "
-                   f"{_listing(info.leader_names)}")
-    lines += _wrap(f"beta (leader weights): {_nums(d.beta, 6)}")
-    n_top = len(pr.topologies)
-    tops = f"{n_top} topolog{'y' if n_top == 1 else 'ies'} ({_listing(info.topology_names)})"
-    if d.lambda_range is None:
-        lines += _wrap(f"Laplacian eigenvalues over {tops}: none real -- {_DIRECTED}")
-    else:
-        lo, hi = d.lambda_range
-        lines += _wrap(f"Laplacian eigenvalues over {tops}: lambda in [{lo:.6g}, {hi:.6g}]")
-    lines += _wrap(f"delay: {_delay_text(pr.delay)}")
-    lines.append(f"  K2 by: {d.k2_method}")
-    if d.K1 is None:
-        lines.append("  K1: not set")
-    else:
-        lines += _matrix_lines("K1 (observer gain)", d.K1, "  ")
-    st = d.observer_stability
-    if st is not None:
-        if st.zero_delay_abscissa >= 0:
-            text = (f"observer check (exact): K1 does NOT stabilize the observer even without "
-                    f"delay (max Re eig(S - lambda K1) = {st.zero_delay_abscissa:.4g} at "
-                    f"lambda = {st.lambda_worst:.6g})")
-        elif not np.isfinite(st.margin):
-            text = "observer check (exact): no constant delay destabilizes the observer"
-        else:
-            verdict = ("stable for every constant delay up to sigma" if st.stable else
-                       "NOT stable for every constant delay up to sigma")
-            text = (f"observer check (exact, constant delays): {verdict}; delay margin "
-                    f"{st.margin:.6g} s at lambda = {st.lambda_at_margin:.6g} (sigma = "
-                    f"{st.sigma:g} s is {st.sigma / st.margin:.3f} of it)")
-        lines += _wrap(text)
-    # followers whose values print the same are shown once, with the others' names
-    groups: dict[tuple[str, ...], list[int]] = {}
-    for i in range(pr.N):
-        groups.setdefault(tuple(_follower_lines(d, i)), []).append(i)
-    for k, (body, idx) in enumerate(groups.items()):
-        if k == MAX_AGENTS:
-            lines.append(f"  ... {len(groups) - k} more followers with other values (in "
-                         "summary.json)")
-            break
-        fd = pr.follower_data[idx[0]]
-        lines.append(f"  {info.follower_names[idx[0]]} (n = {fd.n}, m = {fd.m}):")
-        lines += body[1:]
-        if len(idx) > 1:
-            lines += _wrap("the same values for " + _listing([info.follower_names[i]
-                                                              for i in idx[1:]]), "    ")
-    return lines
-
-
-def _follower_lines(d: Any, i: int) -> list[str]:
-    """The gains and diagnostics of follower ``i`` (without its name)."""
-    fd = d.problem.follower_data[i]
-    reg, fe = d.regulator[i], d.feasibility[i]
-    lines = [f"n = {fd.n}, m = {fd.m}"]      # part of the comparison, not printed
-    lines += _matrix_lines("E", d.E[i]) + _matrix_lines("F", d.F[i])
-    lines.append(f"    regulator residual {reg.residual:.2e}"
-                 + ("" if reg.unique else f" (minimum-norm, nullity {reg.nullity})"))
-    lines += _matrix_lines("K2", d.K2[i]) + _matrix_lines("K3 = F - K2 E", d.K3[i])
-    lines += _wrap(f"eig(A + B K2): {_nums(np.sort_complex(d.closed_loop_poles[i]))}", "    ")
-    lines.append(f"    feasibility (21): {'holds' if fe.feasible else 'FAILS'}, tail residual "
-                 f"{fe.tail_residual:.1e}")
-    G = getattr(d, "G", None)
-    if G and G[i] is not None:
-        method = d.G_method[i] if getattr(d, "G_method", None) else "given"
-        lines += _matrix_lines(f"output feedback: local observer gain G (by {method})", G[i])
-        lines += _wrap(f"eig(A - G C): {_nums(np.sort_complex(d.estimation_poles[i]))}", "    ")
-    return lines
+    return design_text_lines(run.design, run.info)
 
 
 def _status_note(status: str) -> str | None:

@@ -91,7 +91,8 @@ def _study_of(study: Any, legacy: tuple[Any, ...], results: Any, bracket: Any,
 
 
 def plot_delay_study(study: Any = None, *legacy: Any, ax: Any = None,
-                     sigma: float | None = None, results: Any = None, tol: Any = None,
+                     sigma: float | None = None, results: Any = None, deltas: Any = None,
+                     methods: Any = None, tol: Any = None,
                      bracket: Any = "quick") -> TVOFPlot:
     r"""The design study: certified delay bounds, the delay bracket and the exact margin.
 
@@ -118,11 +119,12 @@ def plot_delay_study(study: Any = None, *legacy: Any, ax: Any = None,
     ax : matplotlib Axes, optional
     sigma : float, optional
         The delay bound the design needs, drawn as a dotted line.
-    results, tol, bracket
+    results, deltas, methods, tol, bracket
         The call form of earlier versions, ``plot_delay_study(S, K1, lambda_range,
         results=study)``, still draws ``results`` with a
-        :class:`~tvof_control.errors.PlotDeprecationWarning` (``tol`` and ``bracket``
-        have no effect: the figure computes nothing); without ``results`` it is refused.
+        :class:`~tvof_control.errors.PlotDeprecationWarning` (``deltas``, ``methods``,
+        ``tol`` and ``bracket`` have no effect: the figure computes nothing); without
+        ``results`` it is refused.
 
     Returns
     -------

@@ -31,9 +31,11 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import StudyError
 from ._labels import parameter_label
 
-__all__ = ["StudyPlot", "plot_monte_carlo", "plot_stability_chart", "plot_study"]
+__all__ = ["StudyPlot", "plot_chart", "plot_monte_carlo", "plot_stability_chart",
+           "plot_study"]
 
 EXACT_COLOR = "white"
 CERTIFIED_COLOR = "#e67e22"
@@ -93,8 +95,6 @@ class StudyPlot:
 
 
 def _study_error(msg: str) -> Exception:
-    from ..studies.errors import StudyError
-
     return StudyError(msg)
 
 
@@ -607,3 +607,44 @@ def plot_monte_carlo(ds: Any, metric: str, *, kind: str = "hist", ax: Any = None
     leg = ax.legend(fontsize="small")
     n_ex = int((ds["status"] != "ok").sum()) if "status" in ds else 0
     return _wrap(ax, lines, leg, art, {"groups": stats, "n_excluded": n_ex})
+
+
+def plot_chart(ds: Any, chart: dict[str, Any]) -> StudyPlot:
+    """Draw one chart of a study file's ``[[charts]]`` table (or of the default charts).
+
+    ``chart["kind"]`` picks the figure: ``"stability"`` (:func:`plot_stability_chart`,
+    needs ``"x"`` and ``"y"``), ``"study"`` (:func:`plot_study`, needs ``"x"``, optional
+    ``"hue"``) or ``"monte_carlo"`` (:func:`plot_monte_carlo`, optional ``"by"``); every
+    kind needs ``"metric"`` and takes an optional ``"log"``. ``tvof-control study``
+    draws its charts with it.
+
+    Raises
+    ------
+    StudyError
+        An unknown kind, a missing key, or what the figure function refuses.
+
+    Examples
+    --------
+    >>> import matplotlib; matplotlib.use("Agg")
+    >>> import xarray as xr
+    >>> ds = xr.Dataset({"m": ("x", [1.0, 2.0, 3.0])}, coords={"x": [0.1, 0.2, 0.3]})
+    >>> plot_chart(ds, {"kind": "study", "metric": "m", "x": "x"}).data["x"].tolist()
+    [0.1, 0.2, 0.3]
+    """
+    if not isinstance(chart, dict):
+        raise StudyError(f"a chart must be a table (dict), got {type(chart).__name__}")
+    kind = chart.get("kind")
+    need = {"stability": ("metric", "x", "y"), "study": ("metric", "x"),
+            "monte_carlo": ("metric",)}
+    if kind not in need:
+        raise StudyError(f'chart kind must be "stability", "study" or "monte_carlo", got '
+                         f"{kind!r}")
+    missing = [k for k in need[kind] if k not in chart]
+    if missing:
+        raise StudyError(f"a {kind} chart needs {', '.join(missing)}")
+    metric = chart["metric"]
+    if kind == "stability":
+        return plot_stability_chart(ds, metric, chart["x"], chart["y"], log=chart.get("log"))
+    if kind == "study":
+        return plot_study(ds, metric, chart["x"], hue=chart.get("hue"), log=chart.get("log"))
+    return plot_monte_carlo(ds, metric, by=chart.get("by"), log=chart.get("log"))

@@ -27,17 +27,6 @@ from .samplers import LatinHypercube, RandomUniform
 from .study import DEFAULT_METRICS, Study, open_study
 from .timeresponse import to_timeresponse
 
-_PLOTS = ("StudyPlot", "plot_monte_carlo", "plot_stability_chart", "plot_study")
-
-
-def __getattr__(name: str):  # the pictures load matplotlib only when asked for
-    if name in _PLOTS:
-        from ..plotting import studies as _plots
-
-        return getattr(_plots, name)
-    raise AttributeError(f"module 'tvof_control.studies' has no attribute {name!r}")
-
-
 __all__ = [
     "DEFAULT_METRICS", "LatinHypercube", "METRICS", "Metric", "RandomUniform", "ScenarioFile",
     "SkipPoint", "Study", "StudyError", "StudyInterrupted", "StudyStoreError", "StudyWarning",

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import json
 import os
 import sys
@@ -42,8 +43,12 @@ __all__: list[str] = []
 _BOOKKEEPING = ("delay_bound", "rate_bound")
 
 
-def add_study_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Add the ``study`` subcommand to ``subparsers`` (of ``argparse``)."""
+def add_study_parser(subparsers: Any, draw_chart: Any = None) -> argparse.ArgumentParser:
+    """Add the ``study`` subcommand to ``subparsers`` (of ``argparse``).
+
+    ``draw_chart(ds, chart) -> plot with .figure`` draws one chart of the results
+    (:func:`tvof_control.plotting.studies.plot_chart`; the application passes it, so the
+    studies import no figure code); without it the charts are skipped with a note."""
     p = subparsers.add_parser(
         "study", help="run a design study (parameter sweep / Monte Carlo) from a study file",
         description="Run a design study from a study file (TOML): a scenario file, a grid over "
@@ -67,7 +72,7 @@ def add_study_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="with --resume: recompute the points that failed")
     p.add_argument("--no-figures", action="store_true", help="skip the charts")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no report")
-    p.set_defaults(func=run_study_command)
+    p.set_defaults(func=functools.partial(run_study_command, draw_chart=draw_chart))
     return p
 
 
@@ -99,20 +104,7 @@ def _default_charts(ds: Any, study: Any) -> list[dict[str, Any]]:
     return charts[:16]
 
 
-def _draw(ds: Any, chart: dict[str, Any], path: Path) -> None:
-    from ..plotting.studies import plot_monte_carlo, plot_stability_chart, plot_study
-
-    kind, metric = chart["kind"], chart["metric"]
-    if kind == "stability":
-        plot = plot_stability_chart(ds, metric, chart["x"], chart["y"], log=chart.get("log"))
-    elif kind == "study":
-        plot = plot_study(ds, metric, chart["x"], hue=chart.get("hue"), log=chart.get("log"))
-    else:
-        plot = plot_monte_carlo(ds, metric, by=chart.get("by"), log=chart.get("log"))
-    plot.figure.savefig(path, dpi=120)
-
-
-def run_study_command(args: argparse.Namespace) -> int:
+def run_study_command(args: argparse.Namespace, draw_chart: Any = None) -> int:
     """Run ``tvof-control study``; returns the exit status (0: the study ran; failed
     points are results, counted in the summary).
 
@@ -173,7 +165,10 @@ def run_study_command(args: argparse.Namespace) -> int:
     files.append(csv_path)
     notes: list[str] = []
     figs: list[Path] = []
-    if not args.no_figures:
+    if not args.no_figures and draw_chart is None:
+        notes.append("charts skipped: no chart drawer was given (tvof_control.plotting."
+                     "studies.plot_chart)")
+    elif not args.no_figures:
         charts = sf.charts or _default_charts(ds, study)
         fig_dir = out / "figures"
         fig_dir.mkdir(exist_ok=True)
@@ -182,7 +177,7 @@ def run_study_command(args: argparse.Namespace) -> int:
             path = fig_dir / (f"{c['kind']}_{c['metric']}" + (f"_{extra}" if extra else "")
                               + ".png").replace("/", "_")
             try:
-                _draw(ds, c, path)
+                draw_chart(ds, c).figure.savefig(path, dpi=120)
             except StudyError as exc:
                 notes.append(f"chart {c['kind']} of {c['metric']} skipped: {exc}")
                 continue

@@ -41,7 +41,7 @@ from ..errors import (
 )
 from ..model.problem import TVOFProblem
 from . import options as _options
-from .display import design_html, design_latex
+from .display import design_html, design_latex, design_summary
 from .feasibility import (
     FeasibilityAccumulator,
     FeasibilityResult,
@@ -553,66 +553,9 @@ class Design:
                 for d, K2 in zip(self.problem.follower_data, self.K2, strict=True)]
 
     def summary(self) -> str:
-        """A readable account of every step of Algorithm 1."""
-        pr = self.problem
-        np_opts = {"precision": 4, "suppress_small": True, "max_line_width": 100}
-
-        def mat(a: np.ndarray, indent: str = "      ") -> str:
-            a = np.asarray(a, dtype=float)
-            a = np.where(np.abs(a) <= 1e-12 * max(1.0, float(np.abs(a).max(initial=0.0))), 0.0, a)
-            return indent + np.array2string(a, **np_opts).replace("\n", "\n" + indent)
-
-        if self.lambda_range is None:
-            lam = (f"  spectrum of L^F over {len(pr.topologies)} topologies: complex "
-                   "(directed topologies)")
-        else:
-            lam = (f"  lambda range of L^F over {len(pr.topologies)} topologies: "
-                   f"[{self.lambda_range[0]:.6g}, {self.lambda_range[1]:.6g}]")
-        lines = [f"TVOF design: N={pr.N} followers, M={pr.M} leaders, q={pr.q}, p={pr.p}",
-                 f"  beta = {np.array2string(self.beta, precision=6)}",
-                 lam,
-                 f"  delay: {pr.delay!r}",
-                 f"  K2 by {self.k2_method}"]
-        if not pr.uniform_delay:
-            lines.append(f"  {len(pr.delay_groups)} delay groups")
-        if self.K1 is not None:
-            lines += ["  K1 (observer gain):", mat(self.K1)]
-        else:
-            lines.append("  K1: not set")
-        if self.observer_stability is not None:
-            lines.append("  " + self.observer_stability.summary())
-        if self.network is not None:
-            lines.append("  " + self.network.summary())
-        if self.is_network and self.K1 is not None:
-            cert = self.certificate
-            if cert is None or not cert.feasible:
-                lines.append("  K1 has NO network-level LMI certificate; best exact margin "
-                             f"theta* = {self.network.margin[0]:.6g}")
-            if cert is not None:
-                lines.append("  K1 network certificate: "
-                             + cert.summary().replace("\n", "\n    "))
-        elif self.certificate is not None:
-            lines.append("  K1 certificate: " + str(self.certificate).replace("\n", "\n    "))
-        for i, d in enumerate(pr.follower_data):
-            reg, fe = self.regulator[i], self.feasibility[i]
-            poles = np.sort_complex(self.closed_loop_poles[i])
-            lines += [
-                f"  {d.label} (n={d.n}, m={d.m}):",
-                "    E =", mat(self.E[i]), "    F =", mat(self.F[i]),
-                f"    regulator residual {reg.residual:.2e}"
-                + ("" if reg.unique else f" (minimum-norm, nullity {reg.nullity})"),
-                "    K2 =", mat(self.K2[i]), "    K3 = F - K2 E =", mat(self.K3[i]),
-                f"    eig(A + B K2) = {np.array2string(poles, precision=4)}",
-                f"    feasibility (21): {'holds' if fe.feasible else 'FAILS'}, tail residual "
-                f"{fe.tail_residual:.1e}",
-            ]
-            if self.G and self.G[i] is not None:
-                obs = np.sort_complex(self.estimation_poles[i])
-                method = self.G_method[i] if self.G_method else "given"
-                lines += [f"    output feedback, local observer gain G (by {method}) =",
-                          mat(self.G[i]),
-                          f"    eig(A - G C) = {np.array2string(obs, precision=4)}"]
-        return "\n".join(lines)
+        """A readable account of every step of Algorithm 1
+        (:func:`~tvof_control.synthesis.display.design_summary`)."""
+        return design_summary(self)
 
     def __repr__(self) -> str:
         k1 = "set" if self.K1 is not None else "not set"
