@@ -31,6 +31,7 @@ from .figures import (
     plot_tracking_errors,
     plot_trajectories,
 )
+from .simulation_plot import PLOT_KINDS, plot_simulation
 from .topology import PlotWarning, plot_topologies, topology_layout
 
 __all__ = [
@@ -40,5 +41,5 @@ __all__ = [
     "default_snapshot_times",
     "animate_formation", "save_animation", "save_all_figures", "FigureFiles", "FigureSet",
     "paper_figures",
-    "topology_layout", "PlotWarning",
+    "topology_layout", "PlotWarning", "plot_simulation", "PLOT_KINDS",
 ]

@@ -12,6 +12,7 @@ from typing import Any
 import control as ct
 import numpy as np
 
+from ..errors import PlotError
 from ..model.naming import ProblemInfo, agent_names, default_agent_names
 from ..model.naming import problem_of as _problem
 
@@ -255,7 +256,7 @@ class _Context:
 
     def beta(self) -> np.ndarray:
         if self.info is None:
-            raise ValueError("the leaders' convex combination needs beta: pass the problem "
+            raise PlotError("the leaders' convex combination needs beta: pass the problem "
                              "(design_or_problem=...) or a simulation with problem_info")
         return np.asarray(self.info.beta, dtype=float)
 
@@ -265,7 +266,7 @@ class _Context:
         if lo is not None:
             return np.asarray(lo, dtype=float)
         if self.info is None:
-            raise ValueError("the leaders' outputs need U: pass the problem "
+            raise PlotError("the leaders' outputs need U: pass the problem "
                              "(design_or_problem=...)")
         return np.asarray(sim.z, dtype=float) @ np.asarray(self.info.U, dtype=float).T
 
@@ -343,11 +344,11 @@ def _snapshot_mode(p: int, leader_height: float | None,
         components = (0, 1, 2) if p >= 3 else tuple(range(min(p, 2)))
     comps = tuple(int(c) for c in components)
     if any(c < 0 or c >= p for c in comps):
-        raise ValueError(f"components {comps} out of range for p = {p}")
+        raise PlotError(f"components {comps} out of range for p = {p}")
     if len(comps) not in (2, 3):
-        raise ValueError("plot_snapshots draws two or three output components")
+        raise PlotError("plot_snapshots draws two or three output components")
     if len(comps) == 3 and leader_height is not None:
-        raise ValueError("leader_height is for planar outputs (two components)")
+        raise PlotError("leader_height is for planar outputs (two components)")
     return comps, len(comps) == 3 or leader_height is not None
 
 

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import PlotError
 from ._common import (
     COMBINATION_COLOR,
     INFORMED_COLOR,
@@ -49,6 +50,15 @@ from ._common import (
     _stride,
     _switch_instants,
     _time_indices,
+)
+from .checks import (
+    check_axes,
+    check_axes_list,
+    check_components,
+    check_flag,
+    check_problem,
+    check_real,
+    check_times,
 )
 from .delays import plot_delay_study
 from .roots import plot_characteristic_roots, plot_network_roots
@@ -190,7 +200,7 @@ def default_snapshot_times(sim_or_t: Any, n: int = 4, *, errors: Any = None) -> 
     """
     n = int(n)
     if n < 1:
-        raise ValueError(f"n must be >= 1, got {n}")
+        raise PlotError(f"n must be >= 1, got {n}")
     t = np.asarray(getattr(sim_or_t, "t", sim_or_t), dtype=float)
     t0, t1 = float(t[0]), float(t[-1])
     if errors is None:
@@ -335,43 +345,25 @@ def plot_snapshots(sim: Any, design_or_problem: Any, times: Any = None, ax: Any 
     >>> out.axes.shape, [a.get_title() for a in out.axes.flat]
     ((1, 3), ['(a) t = 0 s', '(b) t = 10 s', '(c) t = 20 s'])
     """
+    check_problem(design_or_problem)
+    check_real(leader_height, "leader_height")
+    for name, flag in (("trajectories", trajectories), ("annotate", annotate),
+                       ("legend", legend)):
+        check_flag(flag, name)
+    check_axes(ax)
+    axes_list = check_axes_list(axes, "axes")
     ctx = _Context(sim, design_or_problem)
     t = np.asarray(sim.t, dtype=float)
     Y = np.asarray(sim.y, dtype=float)
     T, N, p = Y.shape
     YL = ctx.leader_outputs(sim)
-    M = YL.shape[1]
     Yc = ctx.combination(sim)
-    comps, three_d = _snapshot_mode(p, leader_height, components)
-    if times is None:
-        times = default_snapshot_times(sim)
+    comps, three_d = _snapshot_mode(p, leader_height, check_components(components, p))
+    times = default_snapshot_times(sim) if times is None else check_times(times, t)
     idx = _time_indices(t, times)
     K = idx.size
     overlay = ax is not None
-    if overlay:
-        if three_d and not _is_3d(ax):
-            raise ValueError("this snapshot picture is 3-D: pass axes made with "
-                             "projection='3d'")
-        panels = [ax] * K
-        fig = ax.figure
-    elif axes is not None:
-        panels = [axes] if hasattr(axes, "plot") else list(np.ravel(np.asarray(axes,
-                                                                              dtype=object)))
-        if len(panels) < K:
-            raise ValueError(f"plot_snapshots needs {K} axes (one per snapshot), "
-                             f"got {len(panels)}")
-        panels = panels[:K]
-        if three_d and not all(_is_3d(a) for a in panels):
-            raise ValueError("this snapshot picture is 3-D: pass axes made with "
-                             "projection='3d'")
-        fig = panels[0].figure
-    else:
-        rows, cols = _grid_shape(K)
-        fig, grid = _new_grid(rows, cols, (3.6 * cols + 1.5, 3.4 * rows + 0.3),
-                              "3d" if three_d else None)
-        for a in grid.flat[K:]:
-            a.remove()
-        panels = list(grid.flat[:K])
+    fig, panels, out_axes = _snapshot_panels(ax, axes_list, K, three_d)
     ground = 0.0 if leader_height is not None else None
     lh = leader_height
     art: dict[str, list[Any]] = {k: [] for k in (
@@ -390,20 +382,10 @@ def plot_snapshots(sim: Any, design_or_problem: Any, times: Any = None, ax: Any 
         first_in_axes = not any(a is b for b in drawn_axes)
         if first_in_axes:
             drawn_axes.append(a)
-        stop = T if overlay else j + 1
         if trajectories and (first_in_axes or not overlay):
-            s = _stride(stop, PANEL_POINTS)
-            for i in range(N):
-                (ln,) = a.plot(*_pts(Y[s, i], comps, ground), color=fcolors[i], lw=0.9,
-                               alpha=0.75, label=ctx.followers[i] if n_snap == 0 else None)
-                art["followers"].append(ln)
-            for k in range(M):
-                (ln,) = a.plot(*_pts(YL[s, k], comps, lh), color=LEADER_COLOR, lw=0.8, ls=":",
-                               alpha=0.9, label="leaders" if (n_snap == 0 and k == 0) else None)
-                art["leaders"].append(ln)
-            (ln,) = a.plot(*_pts(Yc[s], comps, ground), color=COMBINATION_COLOR, lw=1.1,
-                           ls="--", label=r"$\sum_k \beta_k y_k$" if n_snap == 0 else None)
-            art["combination"].append(ln)
+            stop = T if overlay else j + 1
+            _snapshot_paths(a, _stride(stop, PANEL_POINTS), Y, YL, Yc, comps, (ground, lh),
+                            fcolors, ctx.followers if n_snap == 0 else None, art)
         pg_color = str(shades[n_snap]) if overlay else "0.2"
         ring = np.concatenate([Y[j], Y[j, :1]], axis=0)
         (pg,) = a.plot(*_pts(ring, comps, ground), color=pg_color, lw=1.5,
@@ -420,35 +402,100 @@ def plot_snapshots(sim: Any, design_or_problem: Any, times: Any = None, ax: Any 
                        mew=1.3, color=COMBINATION_COLOR, zorder=4)
         art["combination_markers"].append(cm)
         if annotate:
-            center = np.asarray(_pts(Yc[j:j + 1], comps, ground)).T[0]
-            fp = np.asarray(_pts(Y[j], comps, ground)).T
-            lp = np.asarray(_pts(YL[j], comps, lh)).T
-            if overlay:
-                q = _label_offset(fp[:1], center, 0.05 * span)[0]
-                art["labels"].append(a.text(*q, f"t = {t[j]:.3g} s", fontsize=7,
-                                            color=pg_color, ha="center", va="center"))
-            else:
-                # agents at one place at the figure's scale (e.g. all near the origin at t = 0)
-                # share one label "1,2,3"
-                qs = _label_offset(fp, center, 0.07 * span)
-                for grp in _coincident(fp, 0.06 * span):
-                    col = fcolors[grp[0]] if len(grp) == 1 else COMBINATION_COLOR
-                    art["labels"].append(a.text(*qs[grp[0]], ",".join(str(i + 1) for i in grp),
-                                                fontsize=7, color=col, ha="center",
-                                                va="center", fontweight="bold"))
-                lcen = lp.mean(axis=0)
-                qs = _label_offset(lp, lcen, 0.06 * span)
-                for grp in _coincident(lp, 0.06 * span):
-                    art["labels"].append(a.text(*qs[grp[0]], ",".join(str(N + k + 1)
-                                                                      for k in grp),
-                                                fontsize=7, color=LEADER_COLOR, ha="center",
-                                                va="center"))
+            _snapshot_labels(a, j, t, (Y, YL, Yc), comps, (ground, lh), overlay, pg_color,
+                             span, fcolors, art["labels"])
         if not overlay:
             a.set_title(f"({chr(97 + n_snap) if n_snap < 26 else n_snap + 1}) "
                         f"t = {t[j]:.3g} s", fontsize=10)
-    names = [f"$y_{{{c + 1}}}$" for c in comps]
+    _snapshot_axes_style(drawn_axes, comps, lims, three_d)
+    if legend:
+        handles, labels = drawn_axes[0].get_legend_handles_labels()
+        if overlay or axes is not None:
+            drawn_axes[0].legend(handles, labels, loc="upper left", fontsize=7)
+        else:
+            _panel_legend(fig, handles, labels)
+    return TVOFPlot(fig, out_axes, art, {"snapshot_times": t[idx]})
+
+
+def _snapshot_panels(ax: Any, axes: list[Any] | None, K: int,
+                     three_d: bool) -> tuple[Any, list[Any], Any]:
+    """(figure, one axes per snapshot, the axes the TVOFPlot holds) of plot_snapshots."""
+    if ax is not None:
+        if three_d and not _is_3d(ax):
+            raise PlotError("this snapshot picture is 3-D: pass axes made with "
+                            "projection='3d'")
+        return ax.figure, [ax] * K, ax
+    if axes is not None:
+        if len(axes) < K:
+            raise PlotError(f"plot_snapshots needs {K} axes (one per snapshot), "
+                            f"got {len(axes)}")
+        panels = axes[:K]
+        if three_d and not all(_is_3d(a) for a in panels):
+            raise PlotError("this snapshot picture is 3-D: pass axes made with "
+                            "projection='3d'")
+        return panels[0].figure, panels, panels
+    rows, cols = _grid_shape(K)
+    fig, grid = _new_grid(rows, cols, (3.6 * cols + 1.5, 3.4 * rows + 0.3),
+                          "3d" if three_d else None)
+    for a in grid.flat[K:]:
+        a.remove()
+    return fig, list(grid.flat[:K]), grid
+
+
+def _snapshot_paths(a: Any, s: np.ndarray, Y: np.ndarray, YL: np.ndarray, Yc: np.ndarray,
+                    comps: tuple[int, ...], heights: tuple[Any, Any], fcolors: list[str],
+                    names: Sequence[str] | None, art: dict[str, list[Any]]) -> None:
+    """The trajectories up to a snapshot (samples ``s``); ``names`` label the first one."""
+    ground, lh = heights
+    first = names is not None
+    for i in range(Y.shape[1]):
+        (ln,) = a.plot(*_pts(Y[s, i], comps, ground), color=fcolors[i], lw=0.9,
+                       alpha=0.75, label=names[i] if first else None)
+        art["followers"].append(ln)
+    for k in range(YL.shape[1]):
+        (ln,) = a.plot(*_pts(YL[s, k], comps, lh), color=LEADER_COLOR, lw=0.8, ls=":",
+                       alpha=0.9, label="leaders" if (first and k == 0) else None)
+        art["leaders"].append(ln)
+    (ln,) = a.plot(*_pts(Yc[s], comps, ground), color=COMBINATION_COLOR, lw=1.1,
+                   ls="--", label=r"$\sum_k \beta_k y_k$" if first else None)
+    art["combination"].append(ln)
+
+
+def _snapshot_labels(a: Any, j: int, t: np.ndarray, outputs: tuple[np.ndarray, ...],
+                     comps: tuple[int, ...], heights: tuple[Any, Any], overlay: bool,
+                     pg_color: str, span: float, fcolors: list[str],
+                     labels: list[Any]) -> None:
+    """The agent numbers at a snapshot (panels) or its time (one axes)."""
+    Y, YL, Yc = outputs
+    ground, lh = heights
+    N = Y.shape[1]
+    center = np.asarray(_pts(Yc[j:j + 1], comps, ground)).T[0]
+    fp = np.asarray(_pts(Y[j], comps, ground)).T
+    lp = np.asarray(_pts(YL[j], comps, lh)).T
+    if overlay:
+        q = _label_offset(fp[:1], center, 0.05 * span)[0]
+        labels.append(a.text(*q, f"t = {t[j]:.3g} s", fontsize=7, color=pg_color,
+                             ha="center", va="center"))
+        return
+    # agents at one place at the figure's scale (e.g. all near the origin at t = 0)
+    # share one label "1,2,3"
+    qs = _label_offset(fp, center, 0.07 * span)
+    for grp in _coincident(fp, 0.06 * span):
+        col = fcolors[grp[0]] if len(grp) == 1 else COMBINATION_COLOR
+        labels.append(a.text(*qs[grp[0]], ",".join(str(i + 1) for i in grp), fontsize=7,
+                             color=col, ha="center", va="center", fontweight="bold"))
+    qs = _label_offset(lp, lp.mean(axis=0), 0.06 * span)
+    for grp in _coincident(lp, 0.06 * span):
+        labels.append(a.text(*qs[grp[0]], ",".join(str(N + k + 1) for k in grp), fontsize=7,
+                             color=LEADER_COLOR, ha="center", va="center"))
+
+
+def _snapshot_axes_style(drawn_axes: list[Any], comps: tuple[int, ...],
+                         lims: list[tuple[float, float]], three_d: bool) -> None:
+    """Ticks, limits, labels and aspect of the snapshot axes."""
     from matplotlib.ticker import MaxNLocator
 
+    names = [f"$y_{{{c + 1}}}$" for c in comps]
     for a in drawn_axes:
         for axis in (a.xaxis, a.yaxis, getattr(a, "zaxis", None)):
             if axis is not None:
@@ -467,16 +514,6 @@ def plot_snapshots(sim: Any, design_or_problem: Any, times: Any = None, ax: Any 
             a.set_box_aspect(ext, zoom=0.9)
         else:
             a.set_aspect("equal", adjustable="box")
-    if legend:
-        handles, labels = drawn_axes[0].get_legend_handles_labels()
-        if overlay or axes is not None:
-            drawn_axes[0].legend(handles, labels, loc="upper left", fontsize=7)
-        else:
-            _panel_legend(fig, handles, labels)
-    out_axes = panels[0] if overlay else (axes if axes is not None else grid)
-    if not overlay and axes is not None:
-        out_axes = panels
-    return TVOFPlot(fig, out_axes, art, {"snapshot_times": t[idx]})
 
 
 # ----------------------------------------------------------------------------- time plots
@@ -523,7 +560,9 @@ def plot_trajectories(sim: Any, ax: Any = None, components: Sequence[int] | None
     t = np.asarray(sim.t, dtype=float)
     Y = np.asarray(sim.y, dtype=float)
     T, N, p = Y.shape
-    comps = tuple(range(p)) if components is None else tuple(int(c) for c in components)
+    check_problem(design_or_problem)
+    comps = check_components(components, p) or tuple(range(p))
+    check_axes_list(ax, "ax")
     if ax is None:
         fig, axs = _new_grid(len(comps), 1, (6.4, 1.6 + 1.4 * len(comps)), sharex=True)
         axes = list(axs[:, 0])
@@ -532,7 +571,7 @@ def plot_trajectories(sim: Any, ax: Any = None, components: Sequence[int] | None
     else:
         axes = list(np.ravel(ax))
         if len(axes) != len(comps):
-            raise ValueError(f"need {len(comps)} axes (one per component), got {len(axes)}")
+            raise PlotError(f"need {len(comps)} axes (one per component), got {len(axes)}")
     s = _stride(T)
     styles = ["-", "--", ":", "-."]
     single = len(set(map(id, axes))) == 1 and len(comps) > 1
@@ -590,6 +629,13 @@ def _error_plot(t: np.ndarray, norms: np.ndarray, sim: Any, ax: Any, log: bool,
     return TVOFPlot(ax.figure, ax, art, {"norms": norms})
 
 
+def _check_error_plot(ax: Any, log: Any, total: Any, design_or_problem: Any) -> None:
+    check_axes(ax)
+    check_flag(log, "log")
+    check_flag(total, "total")
+    check_problem(design_or_problem)
+
+
 def plot_observer_errors(sim: Any, ax: Any = None, log: bool = False, *,
                          total: bool = False, design_or_problem: Any = None) -> TVOFPlot:
     """Observer errors ``||zeta_i(t) - zeta(t)||`` per follower (paper Fig. 5 / Fig. 10).
@@ -627,6 +673,7 @@ def plot_observer_errors(sim: Any, ax: Any = None, log: bool = False, *,
     array([[13.46, 13.16, 13.6 , 13.26],
            [ 2.19,  5.27,  5.27,  2.19]])
     """
+    _check_error_plot(ax, log, total, design_or_problem)
     t = np.asarray(sim.t, dtype=float)
     norms = np.linalg.norm(np.asarray(sim.observer_error, dtype=float), axis=-1)
     names = _Context(sim, design_or_problem).followers
@@ -714,6 +761,7 @@ def plot_tracking_errors(sim: Any, ax: Any = None, log: bool = False,
     >>> print(out["note"][0].get_text())
     same as the tracking errors: every $C_i = I$, so $V_i = x_i - E_i(\\zeta + h_i) = e_i$
     """
+    _check_error_plot(ax, log, total, design_or_problem)
     t = np.asarray(sim.t, dtype=float)
     ctx = _Context(sim, design_or_problem)
     note = None
@@ -726,7 +774,7 @@ def plot_tracking_errors(sim: Any, ax: Any = None, log: bool = False,
         ylabel = r"$\|V_i\|$"
         note = _formation_equals_tracking(sim, ctx)
     else:
-        raise ValueError(f"kind must be 'tracking' or 'formation', got {kind!r}")
+        raise PlotError(f"kind must be 'tracking' or 'formation', got {kind!r}")
     out = _error_plot(t, norms, sim, ax, log, ylabel, total, ctx.followers,
                       None if note is None else _note_math(note))
     out.data["same_as_tracking"] = note

@@ -315,8 +315,11 @@ class Simulation:
 
         Raises
         ------
-        ValueError
-            An unknown ``kind``, or a kind that needs the problem without one.
+        PlotError
+            An unknown ``kind``, a keyword the kind does not take, a kind that needs the
+            problem without one, or an invalid argument (axes, flags, instants,
+            components, problem): the message names it and what is accepted
+            (:func:`tvof_control.plotting.plot_simulation`).
 
         Examples
         --------
@@ -330,24 +333,11 @@ class Simulation:
         >>> sim.plot("snapshots", problem=sc).data["snapshot_times"].tolist()  # not settled
         [0.0, 4.0, 8.0, 12.0]
         """
+        # python-control style convenience: plotting sits above simulation, so the
+        # method imports it at call time (matplotlib loads only when a figure is drawn)
         from .. import plotting as tp
 
-        src = problem if problem is not None else self.problem_info
-        if kind in ("tracking", "formation"):
-            return tp.plot_tracking_errors(self, kind=kind, design_or_problem=problem, **kwargs)
-        if kind == "observer":
-            return tp.plot_observer_errors(self, design_or_problem=problem, **kwargs)
-        if kind in ("trajectories", "outputs"):
-            return tp.plot_trajectories(self, design_or_problem=src, **kwargs)
-        if kind == "snapshots":
-            if src is None:
-                raise ValueError('plot("snapshots") needs the problem: plot("snapshots", '
-                                 "problem=...) or set sim.problem_info")
-            return tp.plot_snapshots(self, src, **kwargs)
-        if kind == "response":
-            return self.to_timeresponse(problem).plot(**kwargs)
-        raise ValueError(f'kind must be "tracking", "formation", "observer", "trajectories", '
-                         f'"snapshots" or "response", got {kind!r}')
+        return tp.plot_simulation(self, kind, problem, **kwargs)
 
     def summary(self) -> str:
         """Horizon, solver statistics and final error norms, as text."""
