@@ -199,6 +199,60 @@ def _auto_log(vals: np.ndarray) -> bool:
     return bool(fin.size and np.all(fin > 0) and fin.max() / fin.min() > 1e3)
 
 
+def _stability_norm(Z: np.ndarray, use_log: bool) -> tuple[Any, float]:
+    """(colour norm, its vmax) of the stability chart's finite values."""
+    import matplotlib.colors as mcolors
+
+    fin = Z[np.isfinite(Z)]
+    if not fin.size:
+        return mcolors.Normalize(0.0, 1.0), 1.0
+    lo, hi = (float(fin.min()), float(fin.max()))
+    if use_log:
+        pos = fin[fin > 0]
+        lo = float(pos.min()) if pos.size else 1e-300
+        norm: Any = mcolors.LogNorm(vmin=lo, vmax=max(hi, lo * (1 + 1e-12)))
+    else:
+        norm = mcolors.Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1.0)
+    return norm, norm.vmax
+
+
+def _stability_boundary(ds: Any, ax: Any, grid: tuple[str, str, np.ndarray, np.ndarray],
+                        reduce: str, var: str, level: float,
+                        style: tuple[str, str, str, str],
+                        out: tuple[dict[str, list[Any]], list[Any], list[Any]]) -> bool:
+    """Draw the ``level`` contour of ``var`` (minus sigma for the margins) when it crosses
+    the chart; (colour, line style, label, role); appends to (artists, lines, handles)."""
+    import matplotlib.patheffects as patheffects
+    from matplotlib.lines import Line2D
+
+    x, y, xv, yv = grid
+    color, ls, label, role = style
+    art, lines, handles = out
+    sub = _keep_dims(_masked(ds, var), (x, y, "seed"), var)
+    B = np.asarray(_reduce(sub, reduce).transpose(y, x).values, dtype=float)
+    if level == 0.0 and var != "certified":
+        bound = _keep_dims(_masked(ds, "delay_bound"), (x, y, "seed"), "delay_bound")
+        B = B - np.asarray(_reduce(bound, reduce).transpose(y, x).values, dtype=float)
+    Bf = np.where(np.isposinf(B), np.nanmax(np.abs(B[np.isfinite(B)]), initial=1.0), B)
+    ok = np.isfinite(Bf)
+    crossed = bool(ok.any() and np.nanmin(Bf - level) < 0 < np.nanmax(Bf - level))
+    if crossed:
+        # the contour of the values extended linearly from the outer cell centres to
+        # the cell edges, so that the line reaches the chart's border
+        xe, ye, Be = _to_edges(xv, yv, Bf)
+        cs = ax.contour(xe, ye, np.ma.masked_invalid(Be), levels=[level], colors=color,
+                        linestyles=ls, linewidths=LINE_WIDTH[role], zorder=LINE_ZORDER[role])
+        if role == "exact":          # a dark rim: visible under the dashed certified line
+            cs.set(path_effects=[patheffects.Stroke(linewidth=LINE_WIDTH[role] + 1.6,
+                                                    foreground="0.1"),
+                                 patheffects.Normal()])
+        art[role].append(cs)
+        lines.append(cs)
+        handles.append(Line2D([], [], color=color, ls=ls, lw=LINE_WIDTH[role], label=label,
+                              path_effects=cs.get_path_effects()))
+    return crossed
+
+
 def plot_stability_chart(ds: Any, metric: str, x: str, y: str, *, ax: Any = None,
                          reduce: str = "median", log: bool | None = None,
                          cmap: str = "viridis", exact: bool | None = None,
@@ -271,10 +325,7 @@ def plot_stability_chart(ds: Any, metric: str, x: str, y: str, *, ax: Any = None
     >>> out.data["exact_crossed"], sorted(out.artists), out.axes[0, 0].get_title()
     (True, ['certified', 'colorbar', 'exact', 'mesh'], 'ratio over tau x k')
     """
-    import matplotlib.colors as mcolors
-    import matplotlib.patheffects as patheffects
     import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     for d in (x, y):
@@ -289,19 +340,8 @@ def plot_stability_chart(ds: Any, metric: str, x: str, y: str, *, ax: Any = None
     yv, ylab = _axis_values(ds, y)
     ax = _new_axes(ax)
     use_log = _auto_log(Z) if log is None else bool(log)
-    fin = Z[np.isfinite(Z)]
     cm = plt.get_cmap(cmap).with_extremes(bad=FAILED_COLOR, over=OVER_COLOR)
-    if fin.size:
-        lo, hi = (float(fin.min()), float(fin.max()))
-        if use_log:
-            pos = fin[fin > 0]
-            lo = float(pos.min()) if pos.size else 1e-300
-            norm: Any = mcolors.LogNorm(vmin=lo, vmax=max(hi, lo * (1 + 1e-12)))
-        else:
-            norm = mcolors.Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1.0)
-        vmax = norm.vmax
-    else:
-        norm, vmax = mcolors.Normalize(0.0, 1.0), 1.0
+    norm, vmax = _stability_norm(Z, use_log)
     C = np.where(np.isposinf(Z), vmax * 10 if vmax > 0 else vmax + 1, Z)
     C = np.ma.masked_invalid(C)
     mesh = ax.pcolormesh(_edges(xv), _edges(yv), C, cmap=cm, norm=norm, shading="flat")
@@ -318,30 +358,8 @@ def plot_stability_chart(ds: Any, metric: str, x: str, y: str, *, ax: Any = None
 
     def boundary(var: str, level: float, color: str, style: str, label: str,
                  role: str) -> bool:
-        sub = _keep_dims(_masked(ds, var), (x, y, "seed"), var)
-        B = np.asarray(_reduce(sub, reduce).transpose(y, x).values, dtype=float)
-        if level == 0.0 and var != "certified":
-            bound = _keep_dims(_masked(ds, "delay_bound"), (x, y, "seed"), "delay_bound")
-            B = B - np.asarray(_reduce(bound, reduce).transpose(y, x).values, dtype=float)
-        Bf = np.where(np.isposinf(B), np.nanmax(np.abs(B[np.isfinite(B)]), initial=1.0), B)
-        ok = np.isfinite(Bf)
-        crossed = bool(ok.any() and np.nanmin(Bf - level) < 0 < np.nanmax(Bf - level))
-        if crossed:
-            # the contour of the values extended linearly from the outer cell centres to
-            # the cell edges, so that the line reaches the chart's border
-            xe, ye, Be = _to_edges(xv, yv, Bf)
-            cs = ax.contour(xe, ye, np.ma.masked_invalid(Be), levels=[level], colors=color,
-                            linestyles=style, linewidths=LINE_WIDTH[role],
-                            zorder=LINE_ZORDER[role])
-            if role == "exact":          # a dark rim: visible under the dashed certified line
-                cs.set(path_effects=[patheffects.Stroke(linewidth=LINE_WIDTH[role] + 1.6,
-                                                        foreground="0.1"),
-                                     patheffects.Normal()])
-            art[role].append(cs)
-            lines.append(cs)
-            handles.append(Line2D([], [], color=color, ls=style, lw=LINE_WIDTH[role],
-                                  label=label, path_effects=cs.get_path_effects()))
-        return crossed
+        return _stability_boundary(ds, ax, (x, y, xv, yv), reduce, var, level,
+                                   (color, style, label, role), (art, lines, handles))
 
     def want(flag: bool | None, needed: Sequence[str], what: str) -> bool:
         have = all(v in ds.data_vars for v in needed)

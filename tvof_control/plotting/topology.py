@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import TVOFWarning
+from ..errors import PlotError, ShapeError, TVOFWarning
 from ._common import (
     FOLLOWER_EDGE,
     FOLLOWER_FACE,
@@ -339,8 +339,6 @@ def _given_positions(G: Any, pos: Any, name: str) -> tuple[np.ndarray, float]:
     The radius is 4 % of the drawing's larger extent (0.16 for the default layout's
     span of about 4), at most 0.3 times the smallest distance between two nodes.
     """
-    from ..errors import ShapeError
-
     N, M = int(G.n_followers), int(G.n_leaders)
     if not hasattr(pos, "keys"):
         raise ShapeError(f"pos for {name} must be a dict {{node: (x, y)}} (as networkx "
@@ -399,6 +397,109 @@ def _plan(G: Any, layout: str, pos: Any = None, name: str = "") -> dict[str, Any
 
 def _worst(plans: list[dict[str, Any]]) -> float:
     return min((min(p["clearance"], default=np.inf) for p in plans), default=np.inf)
+
+
+def _topology_plans(tops: list[Any], pos: Any, layout: str) -> list[dict[str, Any]]:
+    """The drawing plan of every topology (positions, routed links) of plot_topologies."""
+    n = len(tops)
+    if pos is not None:
+        per = [pos] * n if hasattr(pos, "keys") else list(pos)
+        if len(per) != n:
+            raise ShapeError(f"pos is a sequence of {len(per)} position dicts for {n} "
+                             "topologies: give one dict for all, or one per topology")
+        return [_plan(G, "pos", p, G.name or f"topology {j + 1}")
+                for j, (G, p) in enumerate(zip(tops, per, strict=True))]
+    if layout == "auto":
+        plans = [_plan(G, "above") for G in tops]
+        if _worst(plans) < CLEARANCE:           # (NaN, unrouted, compares False)
+            alt = [_plan(G, "center") for G in tops]
+            if _worst(alt) > _worst(plans):
+                plans = alt
+        return plans
+    return [_plan(G, layout) for G in tops]
+
+
+def _topology_axes(axes: Any, n: int) -> tuple[Any, list[Any]]:
+    """(figure, one axes per topology): the axes given, checked, or a new row of panels."""
+    if axes is None:
+        import matplotlib.pyplot as plt
+
+        fig = plt.figure(figsize=(3.2 * n, 3.9), layout="constrained")
+        return fig, list(fig.subplots(1, n, squeeze=False)[0])
+    from matplotlib.axes import Axes
+
+    axes_list = [axes] if isinstance(axes, Axes) else list(np.ravel(np.asarray(axes,
+                                                                              dtype=object)))
+    bad = [a for a in axes_list if not isinstance(a, Axes)]
+    if bad:
+        raise PlotError(f"axes must be a matplotlib Axes or a sequence of Axes, got a "
+                        f"{type(bad[0]).__name__} among them")
+    if len(axes_list) < n:
+        raise PlotError(f"plot_topologies needs {n} axes (one per topology), "
+                        f"got {len(axes_list)}")
+    return axes_list[0].figure, axes_list
+
+
+def _draw_links(ax: Any, plan: dict[str, Any], name: str, show_weights: bool | None,
+                art: dict[str, list[Any]]) -> list[str]:
+    """The links of one topology (lines, arrowheads, weights); returns the uncleared ones."""
+    from matplotlib.patches import Polygon
+
+    pos, radii, r = plan["positions"], plan["radii"], plan["radius"]
+    label_w = show_weights if show_weights is not None else any(
+        abs(w - 1.0) > 1e-12 for w in plan["weights"])
+    head = 0.9 * r
+    uncleared = []
+    for n_link, ((a, b, _), path, w, clear) in enumerate(zip(
+            plan["links"], plan["paths"], plan["weights"], plan["clearance"], strict=True)):
+        if clear <= MIN_CLEARANCE:
+            uncleared.append(f"{name}: {a + 1} -> {b + 1}")
+        leader_link = n_link >= plan["n_edges"]
+        color = INFORMED_COLOR if leader_link else LINK_COLOR
+        body = _clip(path, pos[a], radii[a], pos[b], radii[b])
+        arrow = leader_link or plan["directed"]
+        tip_path = body
+        if arrow:
+            body = _shorten(body, 0.8 * head)
+        (ln,) = ax.plot(*body.T, color=color, lw=1.2 if leader_link else 1.6,
+                        ls="--" if leader_link else "-", zorder=1,
+                        solid_capstyle="butt", dash_capstyle="butt")
+        art["informed_links" if leader_link else "edges"].append(ln)
+        if arrow:
+            tri = Polygon(_arrowhead(tip_path, head), closed=True, fc=color, ec="none",
+                          zorder=2)
+            ax.add_patch(tri)
+            art["arrows"].append(tri)
+        if label_w:
+            mid = path[len(path) // 2]
+            art["weights"].append(ax.text(
+                *mid, f"{w:g}", fontsize=7 if leader_link else 8, ha="center",
+                va="center", color=color if leader_link else "0.2", zorder=3,
+                bbox={"fc": "white", "ec": "none", "pad": 0.4, "alpha": 0.85}))
+    return uncleared
+
+
+def _draw_nodes(ax: Any, plan: dict[str, Any], art: dict[str, list[Any]]) -> None:
+    """The followers (circles, informed ones ringed), the leaders (squares), the numbers."""
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle, RegularPolygon
+
+    N, r, pos = plan["N"], plan["radius"], plan["positions"]
+    is_inf = np.isin(np.arange(N), plan["informed"])
+    fc = PatchCollection([Circle(p, r) for p in pos[:N]], facecolors=FOLLOWER_FACE,
+                         edgecolors=[INFORMED_COLOR if b else FOLLOWER_EDGE for b in is_inf],
+                         linewidths=[2.4 if b else 1.0 for b in is_inf], zorder=3)
+    lc = PatchCollection([RegularPolygon(p, 4, radius=r, orientation=np.pi / 4)
+                          for p in pos[N:]], facecolors=LEADER_COLOR, edgecolors="#7b241c",
+                         linewidths=1.0, zorder=3)
+    ax.add_collection(fc)
+    ax.add_collection(lc)
+    art["followers"].append(fc)
+    art["leaders"].append(lc)
+    fs = max(4.0, min(9.0, 9.0 * r / 0.16))
+    for k, p in enumerate(pos):
+        art["labels"].append(ax.text(*p, str(k + 1), color="white", ha="center",
+                                     va="center", fontsize=fs, fontweight="bold", zorder=4))
 
 
 def plot_topologies(problem_or_topologies: Any, axes: Any = None, *,
@@ -490,93 +591,21 @@ def plot_topologies(problem_or_topologies: Any, axes: Any = None, *,
     >>> bool(np.allclose(out.data["nodes"][0]["positions"][6], pos[6]))
     True
     """
-    from matplotlib.collections import PatchCollection
-    from matplotlib.patches import Circle, Polygon, RegularPolygon
-
     tops = _topologies_of(problem_or_topologies)
     n = len(tops)
-    if pos is not None:
-        from ..errors import ShapeError
-
-        per = [pos] * n if hasattr(pos, "keys") else list(pos)
-        if len(per) != n:
-            raise ShapeError(f"pos is a sequence of {len(per)} position dicts for {n} "
-                             "topologies: give one dict for all, or one per topology")
-        plans = [_plan(G, "pos", p, G.name or f"topology {j + 1}")
-                 for j, (G, p) in enumerate(zip(tops, per, strict=True))]
-    elif layout == "auto":
-        plans = [_plan(G, "above") for G in tops]
-        if _worst(plans) < CLEARANCE:           # (NaN, unrouted, compares False)
-            alt = [_plan(G, "center") for G in tops]
-            if _worst(alt) > _worst(plans):
-                plans = alt
-    else:
-        plans = [_plan(G, layout) for G in tops]
-    if axes is None:
-        import matplotlib.pyplot as plt
-
-        fig = plt.figure(figsize=(3.2 * n, 3.9), layout="constrained")
-        axes_list = list(fig.subplots(1, n, squeeze=False)[0])
-    else:
-        axes_list = [axes] if hasattr(axes, "plot") else list(np.ravel(np.asarray(axes,
-                                                                                 dtype=object)))
-        if len(axes_list) < n:
-            raise ValueError(f"plot_topologies needs {n} axes (one per topology), "
-                             f"got {len(axes_list)}")
-        fig = axes_list[0].figure
+    plans = _topology_plans(tops, pos, layout)
+    fig, axes_list = _topology_axes(axes, n)
     art: dict[str, list[Any]] = {k: [] for k in ("followers", "leaders", "edges",
                                                  "informed_links", "arrows", "weights",
                                                  "labels")}
     uncleared: list[str] = []
     boxes: list[tuple[np.ndarray, np.ndarray]] = []
     for j, (G, ax, plan) in enumerate(zip(tops, axes_list, plans, strict=False)):
-        N, r, pos, radii = plan["N"], plan["radius"], plan["positions"], plan["radii"]
-        label_w = show_weights if show_weights is not None else any(
-            abs(w - 1.0) > 1e-12 for w in plan["weights"])
         name = G.name or f"topology {j + 1}"
-        head = 0.9 * r
-        for n_link, ((a, b, _), path, w, clear) in enumerate(zip(
-                plan["links"], plan["paths"], plan["weights"], plan["clearance"], strict=True)):
-            if clear <= MIN_CLEARANCE:
-                uncleared.append(f"{name}: {a + 1} -> {b + 1}")
-            leader_link = n_link >= plan["n_edges"]
-            color = INFORMED_COLOR if leader_link else LINK_COLOR
-            body = _clip(path, pos[a], radii[a], pos[b], radii[b])
-            arrow = leader_link or plan["directed"]
-            tip_path = body
-            if arrow:
-                body = _shorten(body, 0.8 * head)
-            (ln,) = ax.plot(*body.T, color=color, lw=1.2 if leader_link else 1.6,
-                            ls="--" if leader_link else "-", zorder=1,
-                            solid_capstyle="butt", dash_capstyle="butt")
-            art["informed_links" if leader_link else "edges"].append(ln)
-            if arrow:
-                tri = Polygon(_arrowhead(tip_path, head), closed=True, fc=color, ec="none",
-                              zorder=2)
-                ax.add_patch(tri)
-                art["arrows"].append(tri)
-            if label_w:
-                mid = path[len(path) // 2]
-                art["weights"].append(ax.text(
-                    *mid, f"{w:g}", fontsize=7 if leader_link else 8, ha="center",
-                    va="center", color=color if leader_link else "0.2", zorder=3,
-                    bbox={"fc": "white", "ec": "none", "pad": 0.4, "alpha": 0.85}))
-        is_inf = np.isin(np.arange(N), plan["informed"])
-        fc = PatchCollection([Circle(p, r) for p in pos[:N]], facecolors=FOLLOWER_FACE,
-                             edgecolors=[INFORMED_COLOR if b else FOLLOWER_EDGE for b in is_inf],
-                             linewidths=[2.4 if b else 1.0 for b in is_inf], zorder=3)
-        lc = PatchCollection([RegularPolygon(p, 4, radius=r, orientation=np.pi / 4)
-                              for p in pos[N:]], facecolors=LEADER_COLOR, edgecolors="#7b241c",
-                             linewidths=1.0, zorder=3)
-        ax.add_collection(fc)
-        ax.add_collection(lc)
-        art["followers"].append(fc)
-        art["leaders"].append(lc)
-        fs = max(4.0, min(9.0, 9.0 * r / 0.16))
-        for k, p in enumerate(pos):
-            art["labels"].append(ax.text(*p, str(k + 1), color="white", ha="center",
-                                         va="center", fontsize=fs, fontweight="bold", zorder=4))
-        allpts = np.vstack([pos, *plan["paths"]])
+        uncleared += _draw_links(ax, plan, name, show_weights, art)
+        _draw_nodes(ax, plan, art)
+        r = plan["radius"]
+        allpts = np.vstack([plan["positions"], *plan["paths"]])
         boxes.append((allpts.min(axis=0) - 1.6 * r, allpts.max(axis=0) + 1.6 * r))
         ax.set_aspect("equal")
         ax.set_axis_off()
