@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from ._base import Exercise, ExerciseError, Feedback
+from ._catalogue import CATALOGUE, build
 
 __all__ = ["names", "get", "sheet", "seed_for", "save_answers", "grade", "GradeReport"]
 
@@ -32,8 +33,6 @@ def names() -> list[str]:
     ['regulator', 'feasibility', 'k2_placement', 'laplacian', 'delay_margin', \
 'certified_delay', 'k1_design']
     """
-    from ._catalogue import CATALOGUE
-
     return list(CATALOGUE)
 
 
@@ -76,8 +75,6 @@ def get(name: str, seed: int = 0) -> Exercise:
     ...
     tvof_control.exercises._base.ExerciseError: unknown exercise 'regulators'; known: ...
     """
-    from ._catalogue import CATALOGUE, build
-
     if not isinstance(name, str) or name not in CATALOGUE:
         raise ExerciseError(f"unknown exercise {name!r}; known: {', '.join(CATALOGUE)}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or int(seed) < 0:

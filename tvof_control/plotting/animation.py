@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import TVOFError
 from ._common import (
     COMBINATION_COLOR,
     LEADER_COLOR,
@@ -242,8 +243,6 @@ def save_animation(anim: Any, path: str | Path, *, fps: float | None = None,
     tvof_control.errors.TVOFError: writer must be "pillow" (GIF) or "ffmpeg" (mp4), got ...
     """
     from matplotlib.animation import FFMpegWriter, PillowWriter, writers
-
-    from ..errors import TVOFError
 
     path = Path(path)
     if writer is None:
