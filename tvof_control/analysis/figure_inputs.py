@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import TVOFError
 from ..model.naming import problem_of
+from ..utils.validate import real_number
 from .delays import DelayStudy, delay_study, estimate_certification_cost, with_bracket
 from .roots import CharacteristicRoots, TopologyRoots, network_roots, observer_roots
 
@@ -87,10 +88,9 @@ def _check_options(delay_study_mode: Any, budget: Any, delay_study_results: Any,
                for m in _MODES):
         raise TVOFError(f'delay_study_mode must be True, False or "auto", got '
                         f"{delay_study_mode!r}")
-    if isinstance(budget, bool) or not isinstance(budget, (int, float, np.integer,
-                                                           np.floating)) \
-            or not np.isfinite(budget) or budget < 0:
-        raise TVOFError(f"budget must be a finite number of seconds >= 0, got {budget!r}")
+    says = "budget must be a finite number of seconds >= 0, got {value!r}"
+    real_number(budget, "budget", error=TVOFError, nonnegative=True,
+                messages=dict.fromkeys(("type", "finite", "nonnegative"), says))
     if delay_study_results is not None and not isinstance(delay_study_results, Mapping):
         raise TVOFError("delay_study_results must be a DelayStudy or a dict of its keys, got "
                         f"{type(delay_study_results).__name__}")

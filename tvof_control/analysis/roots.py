@@ -20,6 +20,7 @@ from ..errors import DelayError, GainError, ShapeError
 from ..lmi import network_data, network_stability
 from ..model.naming import problem_of
 from ..spectral import group_characteristic_roots, observer_error_roots
+from ..utils.validate import real_number
 
 __all__ = ["CharacteristicRoots", "TopologyRoots", "observer_roots", "network_roots"]
 
@@ -125,10 +126,9 @@ def observer_roots(S: Any, K1: Any, lambda_values: Any, tau: float, *,
     lams = lams.astype(float).ravel()
     if not np.all(np.isfinite(lams)):
         raise ShapeError(f"lambda_values must be finite, got {lams.tolist()}")
-    if isinstance(tau, (bool, np.bool_)) or not isinstance(tau, (int, float, np.integer,
-                                                                 np.floating)) \
-            or not np.isfinite(tau) or tau < 0:
-        raise DelayError(f"tau must be a finite real delay >= 0, got {tau!r}")
+    says = "tau must be a finite real delay >= 0, got {value!r}"
+    tau = real_number(tau, "tau", error=DelayError, nonnegative=True,
+                      messages=dict.fromkeys(("type", "finite", "nonnegative"), says))
     if isinstance(n_roots, (bool, np.bool_)) or not isinstance(n_roots, (int, np.integer)) \
             or n_roots < 1:
         raise GainError(f"n_roots must be a positive integer, got {n_roots!r}")

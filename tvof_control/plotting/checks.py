@@ -14,9 +14,10 @@ import numpy as np
 
 from ..errors import PlotError
 from ..model.naming import ProblemInfo, problem_of
+from ..utils.validate import real_number
 
-__all__ = ["check_flag", "check_axes", "check_axes_list", "check_problem", "check_times",
-           "check_components", "check_real"]
+# internal helpers of the figure functions, not user API
+__all__: list[str] = []
 
 
 def check_flag(value: Any, name: str) -> bool:
@@ -43,7 +44,13 @@ def _is_axes(ax: Any) -> bool:
 
 
 def check_axes(ax: Any, name: str = "ax") -> Any:
-    """``ax`` if it is a matplotlib Axes or None, else a PlotError."""
+    """``ax`` if it is a matplotlib Axes or None, else a PlotError.
+
+    Examples
+    --------
+    >>> check_axes(None) is None
+    True
+    """
     if ax is not None and not _is_axes(ax):
         raise PlotError(f"{name} must be a matplotlib Axes or None, got "
                         f"{type(ax).__name__}")
@@ -51,7 +58,13 @@ def check_axes(ax: Any, name: str = "ax") -> Any:
 
 
 def check_axes_list(axes: Any, name: str) -> list[Any] | None:
-    """None, one Axes (as a list of one) or a sequence / array of Axes, else a PlotError."""
+    """None, one Axes (as a list of one) or a sequence / array of Axes, else a PlotError.
+
+    Examples
+    --------
+    >>> check_axes_list(None, "axes") is None
+    True
+    """
     if axes is None:
         return None
     if _is_axes(axes):
@@ -70,7 +83,15 @@ def check_axes_list(axes: Any, name: str) -> list[Any] | None:
 
 def check_problem(obj: Any, name: str = "design_or_problem") -> Any:
     """``obj`` if it is None, a ProblemInfo, or has a TVOFProblem behind it, else a
-    PlotError."""
+    PlotError.
+
+    Examples
+    --------
+    >>> import tvof_control as tv
+    >>> sc = tv.examples.example1()
+    >>> check_problem(sc) is sc
+    True
+    """
     if obj is None or isinstance(obj, ProblemInfo):
         return obj
     try:
@@ -82,14 +103,17 @@ def check_problem(obj: Any, name: str = "design_or_problem") -> Any:
 
 
 def check_real(value: Any, name: str, *, allow_none: bool = True) -> float | None:
-    """A finite real number (not a bool, not complex), or None if allowed."""
+    """A finite real number (not a bool, not complex), or None if allowed.
+
+    Examples
+    --------
+    >>> check_real(2, "leader_height"), check_real(None, "leader_height")
+    (2.0, None)
+    """
     if value is None and allow_none:
         return None
-    if isinstance(value, (bool, np.bool_)) or not isinstance(
-            value, (int, float, np.integer, np.floating)) or not np.isfinite(value):
-        raise PlotError(f"{name} must be a finite real number{' or None' * allow_none}, got "
-                        f"{value!r}")
-    return float(value)
+    says = "{name} must be a finite real number" + " or None" * allow_none + ", got {value!r}"
+    return real_number(value, name, error=PlotError, messages={"type": says, "finite": says})
 
 
 def check_times(times: Any, t: np.ndarray, name: str = "times") -> np.ndarray | None:

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import PlotDeprecationWarning, PlotError
+from ..utils.validate import real_number
 from ._common import (
     LEADER_COLOR,
     TVOFPlot,
@@ -162,9 +163,10 @@ def plot_delay_study(study: Any = None, *legacy: Any, ax: Any = None,
     δ = 0: [0.7, 0.785], ratio 0.891; constant delay at the exact margin, $\lambda$ = 2
     """
     found, ax = _study_of(study, legacy, results, bracket, ax)
-    if sigma is not None and (isinstance(sigma, bool) or not isinstance(
-            sigma, (int, float, np.integer, np.floating)) or not np.isfinite(sigma)):
-        raise PlotError(f"sigma must be a finite delay bound or None, got {sigma!r}")
+    if sigma is not None:
+        says = "sigma must be a finite delay bound or None, got {value!r}"
+        sigma = real_number(sigma, "sigma", error=PlotError,
+                            messages={"type": says, "finite": says})
     res = dict(found)
     ds = np.atleast_1d(np.asarray(res["deltas"], dtype=float))
     meths = list(res["certified"])
