@@ -468,7 +468,9 @@ def test_figures_and_animation_share_helpers_without_an_import_circle():
     assert imports("roots", False) <= {"_common", "topology"}   # topology's PlotWarning
     assert imports("delays", False) <= {"_common"}
     assert imports("_common", False) == set()
-    assert imports("figures", False) == {"_common", "topology", "roots", "delays"}
+    assert imports("checks", False) == set()
+    assert imports("figures", False) == {"_common", "checks", "topology", "roots", "delays"}
+    assert imports("simulation_plot", False) == {"checks", "figures"}
     assert imports("figure_set", False) == {"_common", "animation", "delays", "figures",
                                             "roots", "topology"}
 
