@@ -118,3 +118,77 @@ def _fields(sim):
     import dataclasses
 
     return {f.name: getattr(sim, f.name) for f in dataclasses.fields(sim) if f.init}
+
+
+def test_save_all_figures_refuses_to_compute_and_warns_about_inert_keywords(ex2, tmp_path):
+    sc, sim = ex2
+    d = sc.design()
+    with pytest.raises(PlotError, match=r"no longer computes the delay study.*"
+                                        r"figure_results\(design"):
+        tp.save_all_figures(sc, d, sim, tmp_path / "a", delay_study_mode="auto")
+    with pytest.raises(PlotError, match="no longer computes"):
+        tp.save_all_figures(sc, d, sim, tmp_path / "a", delay_study_results={"certified": {}})
+    assert not (tmp_path / "a").exists()                    # refused before any file
+    with pytest.raises(PlotError, match="results must be the FigureResults"):
+        tp.save_all_figures(sc, d, sim, tmp_path / "b", results={"roots": None})
+    with pytest.raises(PlotError, match='duplicate_errors must be "note" or "skip"'):
+        tp.save_all_figures(sc, d, sim, tmp_path / "b", duplicate_errors="drop")
+    assert not (tmp_path / "b").exists()
+    with pytest.warns(tv.errors.PlotDeprecationWarning, match="budget no longer has an effect"):
+        files = tp.save_all_figures(None, d, sim, tmp_path / "c", formats=("png",), dpi=20,
+                                    budget=3.0, snapshot_times=[0.0, 2.0])
+    # without results the design figures are not drawn, and the notes say how to get them
+    assert "characteristic_roots" not in {f.stem for f in files}
+    assert "figure_results(design)" in files.notes["characteristic_roots"]
+
+
+def test_figure_results_checks_its_options_first():
+    d = tv.examples.example2().design()
+    with pytest.raises(TVOFError, match='delay_study_mode must be True, False or "auto"'):
+        tv.analysis.figure_results(d, delay_study_mode="yes")
+    with pytest.raises(TVOFError, match="budget must be a finite number of seconds >= 0"):
+        tv.analysis.figure_results(d, budget=-1)
+    with pytest.raises(TVOFError, match='bracket_search must be "quick", "full" or None'):
+        tv.analysis.figure_results(d, bracket_search="fast")
+    with pytest.raises(TVOFError, match="delay_study_results must be a DelayStudy"):
+        tv.analysis.figure_results(d, delay_study_results=[0.1])
+
+
+def test_paper_figures_are_the_files_save_all_figures_writes(ex2, tmp_path):
+    sc, sim = ex2
+    d = sc.design()
+    res = tv.analysis.figure_results(d, delay_study_mode=False)
+    figs = tp.paper_figures(sc, d, sim, results=res)
+    files = tp.save_all_figures(sc, d, sim, tmp_path, formats=("png",), dpi=20, results=res)
+    assert list(figs) == [f.stem for f in files] and figs.notes == files.notes
+    # the roots drawn are the result's, lambda by lambda
+    ax = figs["characteristic_roots"].axes[0]
+    for coll, r in zip(ax.collections, res.roots.roots, strict=True):
+        xy = np.asarray(coll.get_offsets(), dtype=float)
+        np.testing.assert_array_equal(xy[:, 0] + 1j * xy[:, 1], r)
+
+
+def test_study_charts_are_drawn_by_plotting_and_refuse_bad_tables():
+    xr = pytest.importorskip("xarray")
+    from tvof_control.plotting.studies import plot_chart, plot_study
+
+    ds = xr.Dataset({"m": ("x", [1.0, 2.0, 3.0])}, coords={"x": [0.1, 0.2, 0.3]})
+    a = plot_chart(ds, {"kind": "study", "metric": "m", "x": "x"})
+    b = plot_study(ds, "m", "x")
+    np.testing.assert_array_equal(a.data["x"], b.data["x"])
+    with pytest.raises(tv.errors.StudyError, match='chart kind must be "stability", "study"'):
+        plot_chart(ds, {"kind": "pie", "metric": "m"})
+    with pytest.raises(tv.errors.StudyError, match="a stability chart needs y"):
+        plot_chart(ds, {"kind": "stability", "metric": "m", "x": "x"})
+    with pytest.raises(tv.errors.StudyError, match="a chart must be a table"):
+        plot_chart(ds, ["study"])
+    # studies and plotting do not import each other
+    import ast
+    from pathlib import Path
+
+    root = Path(tv.__file__).parent
+    for pkg, other in (("studies", "plotting"), ("plotting", "studies")):
+        for path in (root / pkg).glob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.ImportFrom):
+                    assert other not in (node.module or "").split("."), (path.name, node.module)
