@@ -484,7 +484,7 @@ def read_study_file(path_or_text: str | Path) -> StudyFile:
     >>> read_study_file("no_such_study")
     Traceback (most recent call last):
     ...
-    tvof_control.studies.errors.StudyError: study file 'no_such_study': no such file
+    tvof_control.errors.StudyError: study file 'no_such_study': no such file
     """
     from .study import DEFAULT_METRICS, Study
 

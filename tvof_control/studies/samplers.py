@@ -131,7 +131,7 @@ class RandomUniform(_BoxSampler):
     >>> RandomUniform({"gain": (0.0, 1.0)}, log=["gain"])
     Traceback (most recent call last):
     ...
-    tvof_control.studies.errors.StudyError: bounds['gain'] must be positive to be sampled in log
+    tvof_control.errors.StudyError: bounds['gain'] must be positive to be sampled in log
     scale
     """
 

@@ -4,7 +4,7 @@ A study that is wrong in a way every point shares (an unknown keyword of
 ``simulate`` or ``design``, a negative ``t_final``, an unknown certification method,
 a build function that cannot take ``(params, seed)``, a grid with NaN or twice the
 same value, a billion points) is refused when it is defined, not after ten hours of
-failed points. Every refusal is a :class:`~tvof_control.studies.errors.StudyError`
+failed points. Every refusal is a :class:`~tvof_control.errors.StudyError`
 naming the argument and what is accepted.
 
 The rules:
