@@ -18,6 +18,7 @@ function                           paper figure
 :func:`plot_network_roots`         rightmost network roots (directed / per-link delays)
 :func:`plot_delay_study`           certified sigma per LMI method, delay bracket
 :func:`save_all_figures`           all of the above for one scenario, to files
+                                   (:mod:`.figure_set`)
 =================================  ===============================================
 
 Indices in the API are 0-based; labels on the figures use the paper's 1-based
@@ -27,11 +28,11 @@ agent numbers (followers 1..N, leaders N+1..N+M).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..errors import PlotError
 from ._common import (
     COMBINATION_COLOR,
     INFORMED_COLOR,
@@ -50,12 +51,16 @@ from ._common import (
     _switch_instants,
     _time_indices,
 )
-from .delays import (
-    DELAY_STUDY_SIZE,
-    _estimate_study_cost,
-    delay_study,
-    plot_delay_study,
+from .checks import (
+    check_axes,
+    check_axes_list,
+    check_components,
+    check_flag,
+    check_problem,
+    check_real,
+    check_times,
 )
+from .delays import plot_delay_study
 from .roots import plot_characteristic_roots, plot_network_roots
 from .topology import plot_topologies
 
@@ -70,10 +75,7 @@ __all__ = [
     "plot_characteristic_roots",
     "plot_network_roots",
     "plot_delay_study",
-    "delay_study",
     "default_snapshot_times",
-    "save_all_figures",
-    "FigureFiles",
 ]
 
 
@@ -198,7 +200,7 @@ def default_snapshot_times(sim_or_t: Any, n: int = 4, *, errors: Any = None) -> 
     """
     n = int(n)
     if n < 1:
-        raise ValueError(f"n must be >= 1, got {n}")
+        raise PlotError(f"n must be >= 1, got {n}")
     t = np.asarray(getattr(sim_or_t, "t", sim_or_t), dtype=float)
     t0, t1 = float(t[0]), float(t[-1])
     if errors is None:
@@ -343,43 +345,25 @@ def plot_snapshots(sim: Any, design_or_problem: Any, times: Any = None, ax: Any 
     >>> out.axes.shape, [a.get_title() for a in out.axes.flat]
     ((1, 3), ['(a) t = 0 s', '(b) t = 10 s', '(c) t = 20 s'])
     """
+    check_problem(design_or_problem)
+    check_real(leader_height, "leader_height")
+    for name, flag in (("trajectories", trajectories), ("annotate", annotate),
+                       ("legend", legend)):
+        check_flag(flag, name)
+    check_axes(ax)
+    axes_list = check_axes_list(axes, "axes")
     ctx = _Context(sim, design_or_problem)
     t = np.asarray(sim.t, dtype=float)
     Y = np.asarray(sim.y, dtype=float)
     T, N, p = Y.shape
     YL = ctx.leader_outputs(sim)
-    M = YL.shape[1]
     Yc = ctx.combination(sim)
-    comps, three_d = _snapshot_mode(p, leader_height, components)
-    if times is None:
-        times = default_snapshot_times(sim)
+    comps, three_d = _snapshot_mode(p, leader_height, check_components(components, p))
+    times = default_snapshot_times(sim) if times is None else check_times(times, t)
     idx = _time_indices(t, times)
     K = idx.size
     overlay = ax is not None
-    if overlay:
-        if three_d and not _is_3d(ax):
-            raise ValueError("this snapshot picture is 3-D: pass axes made with "
-                             "projection='3d'")
-        panels = [ax] * K
-        fig = ax.figure
-    elif axes is not None:
-        panels = [axes] if hasattr(axes, "plot") else list(np.ravel(np.asarray(axes,
-                                                                              dtype=object)))
-        if len(panels) < K:
-            raise ValueError(f"plot_snapshots needs {K} axes (one per snapshot), "
-                             f"got {len(panels)}")
-        panels = panels[:K]
-        if three_d and not all(_is_3d(a) for a in panels):
-            raise ValueError("this snapshot picture is 3-D: pass axes made with "
-                             "projection='3d'")
-        fig = panels[0].figure
-    else:
-        rows, cols = _grid_shape(K)
-        fig, grid = _new_grid(rows, cols, (3.6 * cols + 1.5, 3.4 * rows + 0.3),
-                              "3d" if three_d else None)
-        for a in grid.flat[K:]:
-            a.remove()
-        panels = list(grid.flat[:K])
+    fig, panels, out_axes = _snapshot_panels(ax, axes_list, K, three_d)
     ground = 0.0 if leader_height is not None else None
     lh = leader_height
     art: dict[str, list[Any]] = {k: [] for k in (
@@ -398,20 +382,10 @@ def plot_snapshots(sim: Any, design_or_problem: Any, times: Any = None, ax: Any 
         first_in_axes = not any(a is b for b in drawn_axes)
         if first_in_axes:
             drawn_axes.append(a)
-        stop = T if overlay else j + 1
         if trajectories and (first_in_axes or not overlay):
-            s = _stride(stop, PANEL_POINTS)
-            for i in range(N):
-                (ln,) = a.plot(*_pts(Y[s, i], comps, ground), color=fcolors[i], lw=0.9,
-                               alpha=0.75, label=ctx.followers[i] if n_snap == 0 else None)
-                art["followers"].append(ln)
-            for k in range(M):
-                (ln,) = a.plot(*_pts(YL[s, k], comps, lh), color=LEADER_COLOR, lw=0.8, ls=":",
-                               alpha=0.9, label="leaders" if (n_snap == 0 and k == 0) else None)
-                art["leaders"].append(ln)
-            (ln,) = a.plot(*_pts(Yc[s], comps, ground), color=COMBINATION_COLOR, lw=1.1,
-                           ls="--", label=r"$\sum_k \beta_k y_k$" if n_snap == 0 else None)
-            art["combination"].append(ln)
+            stop = T if overlay else j + 1
+            _snapshot_paths(a, _stride(stop, PANEL_POINTS), Y, YL, Yc, comps, (ground, lh),
+                            fcolors, ctx.followers if n_snap == 0 else None, art)
         pg_color = str(shades[n_snap]) if overlay else "0.2"
         ring = np.concatenate([Y[j], Y[j, :1]], axis=0)
         (pg,) = a.plot(*_pts(ring, comps, ground), color=pg_color, lw=1.5,
@@ -428,35 +402,100 @@ def plot_snapshots(sim: Any, design_or_problem: Any, times: Any = None, ax: Any 
                        mew=1.3, color=COMBINATION_COLOR, zorder=4)
         art["combination_markers"].append(cm)
         if annotate:
-            center = np.asarray(_pts(Yc[j:j + 1], comps, ground)).T[0]
-            fp = np.asarray(_pts(Y[j], comps, ground)).T
-            lp = np.asarray(_pts(YL[j], comps, lh)).T
-            if overlay:
-                q = _label_offset(fp[:1], center, 0.05 * span)[0]
-                art["labels"].append(a.text(*q, f"t = {t[j]:.3g} s", fontsize=7,
-                                            color=pg_color, ha="center", va="center"))
-            else:
-                # agents at one place at the figure's scale (e.g. all near the origin at t = 0)
-                # share one label "1,2,3"
-                qs = _label_offset(fp, center, 0.07 * span)
-                for grp in _coincident(fp, 0.06 * span):
-                    col = fcolors[grp[0]] if len(grp) == 1 else COMBINATION_COLOR
-                    art["labels"].append(a.text(*qs[grp[0]], ",".join(str(i + 1) for i in grp),
-                                                fontsize=7, color=col, ha="center",
-                                                va="center", fontweight="bold"))
-                lcen = lp.mean(axis=0)
-                qs = _label_offset(lp, lcen, 0.06 * span)
-                for grp in _coincident(lp, 0.06 * span):
-                    art["labels"].append(a.text(*qs[grp[0]], ",".join(str(N + k + 1)
-                                                                      for k in grp),
-                                                fontsize=7, color=LEADER_COLOR, ha="center",
-                                                va="center"))
+            _snapshot_labels(a, j, t, (Y, YL, Yc), comps, (ground, lh), overlay, pg_color,
+                             span, fcolors, art["labels"])
         if not overlay:
             a.set_title(f"({chr(97 + n_snap) if n_snap < 26 else n_snap + 1}) "
                         f"t = {t[j]:.3g} s", fontsize=10)
-    names = [f"$y_{{{c + 1}}}$" for c in comps]
+    _snapshot_axes_style(drawn_axes, comps, lims, three_d)
+    if legend:
+        handles, labels = drawn_axes[0].get_legend_handles_labels()
+        if overlay or axes is not None:
+            drawn_axes[0].legend(handles, labels, loc="upper left", fontsize=7)
+        else:
+            _panel_legend(fig, handles, labels)
+    return TVOFPlot(fig, out_axes, art, {"snapshot_times": t[idx]})
+
+
+def _snapshot_panels(ax: Any, axes: list[Any] | None, K: int,
+                     three_d: bool) -> tuple[Any, list[Any], Any]:
+    """(figure, one axes per snapshot, the axes the TVOFPlot holds) of plot_snapshots."""
+    if ax is not None:
+        if three_d and not _is_3d(ax):
+            raise PlotError("this snapshot picture is 3-D: pass axes made with "
+                            "projection='3d'")
+        return ax.figure, [ax] * K, ax
+    if axes is not None:
+        if len(axes) < K:
+            raise PlotError(f"plot_snapshots needs {K} axes (one per snapshot), "
+                            f"got {len(axes)}")
+        panels = axes[:K]
+        if three_d and not all(_is_3d(a) for a in panels):
+            raise PlotError("this snapshot picture is 3-D: pass axes made with "
+                            "projection='3d'")
+        return panels[0].figure, panels, panels
+    rows, cols = _grid_shape(K)
+    fig, grid = _new_grid(rows, cols, (3.6 * cols + 1.5, 3.4 * rows + 0.3),
+                          "3d" if three_d else None)
+    for a in grid.flat[K:]:
+        a.remove()
+    return fig, list(grid.flat[:K]), grid
+
+
+def _snapshot_paths(a: Any, s: np.ndarray, Y: np.ndarray, YL: np.ndarray, Yc: np.ndarray,
+                    comps: tuple[int, ...], heights: tuple[Any, Any], fcolors: list[str],
+                    names: Sequence[str] | None, art: dict[str, list[Any]]) -> None:
+    """The trajectories up to a snapshot (samples ``s``); ``names`` label the first one."""
+    ground, lh = heights
+    first = names is not None
+    for i in range(Y.shape[1]):
+        (ln,) = a.plot(*_pts(Y[s, i], comps, ground), color=fcolors[i], lw=0.9,
+                       alpha=0.75, label=names[i] if first else None)
+        art["followers"].append(ln)
+    for k in range(YL.shape[1]):
+        (ln,) = a.plot(*_pts(YL[s, k], comps, lh), color=LEADER_COLOR, lw=0.8, ls=":",
+                       alpha=0.9, label="leaders" if (first and k == 0) else None)
+        art["leaders"].append(ln)
+    (ln,) = a.plot(*_pts(Yc[s], comps, ground), color=COMBINATION_COLOR, lw=1.1,
+                   ls="--", label=r"$\sum_k \beta_k y_k$" if first else None)
+    art["combination"].append(ln)
+
+
+def _snapshot_labels(a: Any, j: int, t: np.ndarray, outputs: tuple[np.ndarray, ...],
+                     comps: tuple[int, ...], heights: tuple[Any, Any], overlay: bool,
+                     pg_color: str, span: float, fcolors: list[str],
+                     labels: list[Any]) -> None:
+    """The agent numbers at a snapshot (panels) or its time (one axes)."""
+    Y, YL, Yc = outputs
+    ground, lh = heights
+    N = Y.shape[1]
+    center = np.asarray(_pts(Yc[j:j + 1], comps, ground)).T[0]
+    fp = np.asarray(_pts(Y[j], comps, ground)).T
+    lp = np.asarray(_pts(YL[j], comps, lh)).T
+    if overlay:
+        q = _label_offset(fp[:1], center, 0.05 * span)[0]
+        labels.append(a.text(*q, f"t = {t[j]:.3g} s", fontsize=7, color=pg_color,
+                             ha="center", va="center"))
+        return
+    # agents at one place at the figure's scale (e.g. all near the origin at t = 0)
+    # share one label "1,2,3"
+    qs = _label_offset(fp, center, 0.07 * span)
+    for grp in _coincident(fp, 0.06 * span):
+        col = fcolors[grp[0]] if len(grp) == 1 else COMBINATION_COLOR
+        labels.append(a.text(*qs[grp[0]], ",".join(str(i + 1) for i in grp), fontsize=7,
+                             color=col, ha="center", va="center", fontweight="bold"))
+    qs = _label_offset(lp, lp.mean(axis=0), 0.06 * span)
+    for grp in _coincident(lp, 0.06 * span):
+        labels.append(a.text(*qs[grp[0]], ",".join(str(N + k + 1) for k in grp), fontsize=7,
+                             color=LEADER_COLOR, ha="center", va="center"))
+
+
+def _snapshot_axes_style(drawn_axes: list[Any], comps: tuple[int, ...],
+                         lims: list[tuple[float, float]], three_d: bool) -> None:
+    """Ticks, limits, labels and aspect of the snapshot axes."""
     from matplotlib.ticker import MaxNLocator
 
+    names = [f"$y_{{{c + 1}}}$" for c in comps]
     for a in drawn_axes:
         for axis in (a.xaxis, a.yaxis, getattr(a, "zaxis", None)):
             if axis is not None:
@@ -475,16 +514,6 @@ def plot_snapshots(sim: Any, design_or_problem: Any, times: Any = None, ax: Any 
             a.set_box_aspect(ext, zoom=0.9)
         else:
             a.set_aspect("equal", adjustable="box")
-    if legend:
-        handles, labels = drawn_axes[0].get_legend_handles_labels()
-        if overlay or axes is not None:
-            drawn_axes[0].legend(handles, labels, loc="upper left", fontsize=7)
-        else:
-            _panel_legend(fig, handles, labels)
-    out_axes = panels[0] if overlay else (axes if axes is not None else grid)
-    if not overlay and axes is not None:
-        out_axes = panels
-    return TVOFPlot(fig, out_axes, art, {"snapshot_times": t[idx]})
 
 
 # ----------------------------------------------------------------------------- time plots
@@ -531,7 +560,9 @@ def plot_trajectories(sim: Any, ax: Any = None, components: Sequence[int] | None
     t = np.asarray(sim.t, dtype=float)
     Y = np.asarray(sim.y, dtype=float)
     T, N, p = Y.shape
-    comps = tuple(range(p)) if components is None else tuple(int(c) for c in components)
+    check_problem(design_or_problem)
+    comps = check_components(components, p) or tuple(range(p))
+    check_axes_list(ax, "ax")
     if ax is None:
         fig, axs = _new_grid(len(comps), 1, (6.4, 1.6 + 1.4 * len(comps)), sharex=True)
         axes = list(axs[:, 0])
@@ -540,7 +571,7 @@ def plot_trajectories(sim: Any, ax: Any = None, components: Sequence[int] | None
     else:
         axes = list(np.ravel(ax))
         if len(axes) != len(comps):
-            raise ValueError(f"need {len(comps)} axes (one per component), got {len(axes)}")
+            raise PlotError(f"need {len(comps)} axes (one per component), got {len(axes)}")
     s = _stride(T)
     styles = ["-", "--", ":", "-."]
     single = len(set(map(id, axes))) == 1 and len(comps) > 1
@@ -598,6 +629,13 @@ def _error_plot(t: np.ndarray, norms: np.ndarray, sim: Any, ax: Any, log: bool,
     return TVOFPlot(ax.figure, ax, art, {"norms": norms})
 
 
+def _check_error_plot(ax: Any, log: Any, total: Any, design_or_problem: Any) -> None:
+    check_axes(ax)
+    check_flag(log, "log")
+    check_flag(total, "total")
+    check_problem(design_or_problem)
+
+
 def plot_observer_errors(sim: Any, ax: Any = None, log: bool = False, *,
                          total: bool = False, design_or_problem: Any = None) -> TVOFPlot:
     """Observer errors ``||zeta_i(t) - zeta(t)||`` per follower (paper Fig. 5 / Fig. 10).
@@ -635,6 +673,7 @@ def plot_observer_errors(sim: Any, ax: Any = None, log: bool = False, *,
     array([[13.46, 13.16, 13.6 , 13.26],
            [ 2.19,  5.27,  5.27,  2.19]])
     """
+    _check_error_plot(ax, log, total, design_or_problem)
     t = np.asarray(sim.t, dtype=float)
     norms = np.linalg.norm(np.asarray(sim.observer_error, dtype=float), axis=-1)
     names = _Context(sim, design_or_problem).followers
@@ -722,6 +761,7 @@ def plot_tracking_errors(sim: Any, ax: Any = None, log: bool = False,
     >>> print(out["note"][0].get_text())
     same as the tracking errors: every $C_i = I$, so $V_i = x_i - E_i(\\zeta + h_i) = e_i$
     """
+    _check_error_plot(ax, log, total, design_or_problem)
     t = np.asarray(sim.t, dtype=float)
     ctx = _Context(sim, design_or_problem)
     note = None
@@ -734,277 +774,8 @@ def plot_tracking_errors(sim: Any, ax: Any = None, log: bool = False,
         ylabel = r"$\|V_i\|$"
         note = _formation_equals_tracking(sim, ctx)
     else:
-        raise ValueError(f"kind must be 'tracking' or 'formation', got {kind!r}")
+        raise PlotError(f"kind must be 'tracking' or 'formation', got {kind!r}")
     out = _error_plot(t, norms, sim, ax, log, ylabel, total, ctx.followers,
                       None if note is None else _note_math(note))
     out.data["same_as_tracking"] = note
     return out
-
-
-# ----------------------------------------------------------------------------- to files
-class FigureFiles(list):
-    """The files :func:`save_all_figures` wrote (a list of Path) and its ``notes``.
-
-    ``notes`` maps a figure's stem to a sentence for the reader of a report, e.g.
-    ``{"formation_errors": "every C_i = I, so V_i ... equals e_i ..."}``.
-
-    Parameters
-    ----------
-    *args
-        As for ``list``: an optional iterable of paths.
-
-    Examples
-    --------
-    >>> from pathlib import Path
-    >>> files = FigureFiles([Path("out/switching.png")])
-    >>> files.notes["formation_errors"] = "skipped: it equals the tracking errors"
-    >>> [f.name for f in files], files.notes
-    (['switching.png'], {'formation_errors': 'skipped: it equals the tracking errors'})
-    """
-
-    def __init__(self, *args: Any) -> None:
-        super().__init__(*args)
-        self.notes: dict[str, str] = {}
-
-
-def _agg_figure(figsize: tuple[float, float], layout: str | None = "constrained") -> Any:
-    """A Figure on its own Agg canvas: no pyplot, no global backend change."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=figsize, layout=layout)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def save_all_figures(scenario: Any, design: Any, simulation: Any, out_dir: str | Path,
-                     formats: Sequence[str] = ("png", "pdf"), *, animation: bool = False,
-                     delay_study_mode: bool | str = "auto", snapshot_times: Any = None,
-                     dpi: int = 150, budget: float = 5.0,
-                     animation_frames: int = 30,
-                     delay_study_results: dict[str, Any] | None = None,
-                     duplicate_errors: str = "note",
-                     bracket_search: str | None = "quick") -> FigureFiles:
-    """Write every paper figure of a scenario to ``out_dir``.
-
-    Files (each in every format of ``formats``): ``topologies``, ``switching``,
-    ``snapshots`` (p >= 2; for p = 1 ``notes["snapshots"]`` says why not), ``outputs``,
-    ``observer_errors``, ``tracking_errors``,
-    ``formation_errors``, ``characteristic_roots`` (needs ``design.K1``),
-    ``delay_study`` (see ``delay_study_mode``); for a directed or per-link delay design
-    (``design.is_network``) with a K1, ``network_roots`` (:func:`plot_network_roots` at the
-    delay bounds, with the roots at the ray margin) instead of the last two;
-    ``formation.gif`` when
-    ``animation=True`` (p >= 2). Figures are drawn on private Agg canvases (the global
-    backend is left alone) and released after saving.
-
-    Parameters
-    ----------
-    scenario : Scenario or None
-        Supplies the problem and presentation extras (``extras["leader_height"]``
-        draws planar outputs in 3-D with the leaders at that height). None uses
-        ``design.problem``.
-    design : Design
-    simulation : Simulation
-    out_dir : str or Path
-        Created if needed.
-    formats : sequence of str, default ("png", "pdf")
-    animation : bool, default False
-        Also write ``formation.gif`` (Pillow).
-    delay_study_mode : bool or "auto", default "auto"
-        True: always draw the LMI delay study (jensen and wirtinger, deltas
-        0 and the problem's delta); False: never; "auto": at the problem's delta,
-        only the methods whose estimated cost (one certification timed, times
-        20 for the bisection) fits in ``budget`` seconds.
-    snapshot_times : array_like, optional
-        The instants of the snapshot panels (default :func:`default_snapshot_times`);
-        the hook for a ``--snapshot-times`` command-line option.
-    dpi : int, default 150
-        Raster resolution (PNG, GIF).
-    budget : float, default 5.0
-        Seconds allowed for the delay study in "auto" mode.
-    animation_frames : int, default 30
-        Frames of ``formation.gif``.
-    delay_study_results : dict, optional
-        Certified delays already computed (the format of :func:`delay_study`);
-        drawn as they are instead of running ``delay_study_mode`` (the bracket is
-        searched from them when they have none).
-    duplicate_errors : {"note", "skip"}, default "note"
-        When the formation errors equal the tracking errors (every ``C_i = I``):
-        "note" draws ``formation_errors`` with a note saying so, "skip" does not write
-        it. Either way the reason is in ``notes["formation_errors"]`` of the result,
-        for a report to print.
-    bracket_search : {"quick", "full"} or None, default "quick"
-        The falsification search of the delay study's certified-vs-falsified
-        bracket (:func:`plot_delay_study`); "quick" (two delay families, the
-        figure's legend says so) keeps the figure's cost to seconds; None: no
-        bracket.
-
-    Returns
-    -------
-    FigureFiles
-        A list of every file written (Path, in order), with ``notes``: figure stem ->
-        why it was drawn differently or skipped.
-
-    Raises
-    ------
-    ValueError
-        An unknown ``duplicate_errors``, or snapshot times / components the snapshot
-        figure rejects.
-
-    Examples
-    --------
-    Example 2 without its scenario's extras (planar snapshots, at 0 and 5 s), no delay
-    study:
-
-    >>> import tempfile
-    >>> import tvof_control as tv
-    >>> sc = tv.examples.example2()
-    >>> d = sc.design()
-    >>> sim = tv.simulate(d, 5.0, sc.x0, sc.z0, sc.zeta0)
-    >>> with tempfile.TemporaryDirectory() as tmp:
-    ...     files = save_all_figures(None, d, sim, tmp, formats=("png",), dpi=30,
-    ...                              snapshot_times=[0.0, 5.0], delay_study_mode=False,
-    ...                              duplicate_errors="skip")
-    >>> [f.stem for f in files]
-    ['topologies', 'switching', 'snapshots', 'outputs', 'observer_errors',
-     'tracking_errors', 'characteristic_roots']
-    >>> print(files.notes["formation_errors"])
-    the formation errors equal the tracking errors: every C_i = I, so
-    V_i = x_i - E_i (zeta + h_i) = e_i
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    problem = _problem_of(scenario) if scenario is not None else _problem_of(design)
-    extras = dict(getattr(scenario, "extras", {}) or {})
-    height = extras.get("leader_height")
-    t_final = float(np.asarray(simulation.t)[-1])
-    fmts = [f.lstrip(".").lower() for f in formats]
-    if duplicate_errors not in ("note", "skip"):
-        raise ValueError(f'duplicate_errors must be "note" or "skip", got {duplicate_errors!r}')
-    written = FigureFiles()
-
-    def save(fig: Any, stem: str) -> None:
-        for f in fmts:
-            path = out / f"{stem}.{f}"
-            fig.savefig(path, format=f, dpi=dpi)
-            written.append(path)
-        fig.clear()
-
-    n_top = len(problem.topologies)
-    fig = _agg_figure((3.2 * n_top, 3.9))
-    plot_topologies(problem, axes=[fig.add_subplot(1, n_top, j + 1) for j in range(n_top)])
-    save(fig, "topologies")
-
-    fig = _agg_figure((6.4, 2.6))
-    plot_switching_signal(problem.switching, t_final, ax=fig.add_subplot())
-    save(fig, "switching")
-
-    p = np.asarray(simulation.y).shape[-1]
-    three_d = p >= 3 or height is not None
-    if p >= 2:                       # snapshots need a plane (p = 1: see "outputs")
-        times = (default_snapshot_times(simulation) if snapshot_times is None
-                 else np.atleast_1d(np.asarray(snapshot_times, dtype=float)))
-        rows, cols = _grid_shape(times.size)
-        fig = _agg_figure((3.6 * cols + 1.5, 3.4 * rows + 0.3))
-        axs = [fig.add_subplot(rows, cols, k + 1, projection="3d" if three_d else None)
-               for k in range(times.size)]
-        plot_snapshots(simulation, problem, times, axes=axs, legend=False,
-                       leader_height=height if p == 2 else None)
-        _panel_legend(fig, *axs[0].get_legend_handles_labels())
-        save(fig, "snapshots")
-    else:
-        written.notes["snapshots"] = (
-            "not drawn: the outputs are one-dimensional (p = 1), so a formation has no "
-            "shape to show at an instant; outputs draws every agent's y(t) over time")
-
-    fig = _agg_figure((6.4, 1.6 + 1.4 * p))
-    plot_trajectories(simulation, ax=[fig.add_subplot(p, 1, c + 1) for c in range(p)],
-                      design_or_problem=problem)
-    save(fig, "outputs")
-
-    for stem, kw in (("observer_errors", None), ("tracking_errors", {"kind": "tracking"}),
-                     ("formation_errors", {"kind": "formation"})):
-        if stem == "formation_errors":
-            same = _formation_equals_tracking(simulation, _Context(simulation, problem))
-            if same is not None:
-                written.notes[stem] = same
-                if duplicate_errors == "skip":
-                    continue
-        fig = _agg_figure((6.4, 3.4))
-        if kw is None:
-            plot_observer_errors(simulation, fig.add_subplot(), log=True,
-                                 design_or_problem=problem)
-        else:
-            plot_tracking_errors(simulation, fig.add_subplot(), log=True,
-                                 design_or_problem=problem, **kw)
-        save(fig, stem)
-
-    K1 = getattr(design, "K1", None)
-    if K1 is not None and (problem.directed or not problem.uniform_delay):
-        # no real lambda range: the exact analysis is the network one (design.network)
-        why = ("the problem is directed or has per-link delays, so the roots do not split "
-               "over real Laplacian eigenvalues")
-        written.notes["characteristic_roots"] = (
-            f"not drawn: {why}; network_roots shows the exact network roots instead")
-        written.notes["delay_study"] = (
-            f"not drawn: {why}; the exact network analysis is design.network and the "
-            "network certificate design.certificate")
-        net = getattr(design, "network", None)
-        theta = net.margin[0] if net is not None else np.nan
-        fig = _agg_figure((6.0, 4.4))
-        plot_network_roots(design if hasattr(type(design), "network_margin") else problem,
-                           ax=fig.add_subplot(), K1=K1,
-                           margin=bool(np.isfinite(theta) and theta > 0))
-        save(fig, "network_roots")
-    elif K1 is not None:
-        S, lr, sigma = problem.S, problem.lambda_range, problem.delay.sigma
-        lams = np.unique(np.round(np.concatenate([G.eigenvalues for G in problem.topologies]),
-                                  10))
-        fig = _agg_figure((6.0, 4.4))
-        plot_characteristic_roots(S, K1, lams, sigma, ax=fig.add_subplot())
-        save(fig, "characteristic_roots")
-
-        methods: list[str] = []
-        if delay_study_results is not None:
-            fig = _agg_figure(DELAY_STUDY_SIZE)
-            plot_delay_study(S, K1, lr, ax=fig.add_subplot(), results=delay_study_results,
-                             sigma=sigma, bracket=bracket_search)
-            save(fig, "delay_study")
-            delay_study_mode = False
-        if delay_study_mode is True:
-            deltas: tuple[float, ...] = tuple(sorted({0.0, float(problem.delay.delta)}))
-            methods = ["jensen", "wirtinger"]
-        elif delay_study_mode == "auto":
-            # One delta; a bisection to 2 % of the margin takes about 7 solves, and the
-            # solves near the feasibility boundary are about 3 times slower than at sigma.
-            deltas = (float(problem.delay.delta),)
-            est = 20 * _estimate_study_cost(S, K1, lr, sigma, problem.delay.delta, "jensen")
-            if est <= budget:
-                methods.append("jensen")
-                # The Wirtinger LMI is larger (about 5 to 10 times slower): time it only
-                # when it may fit.
-                if est + 5 * est <= budget:
-                    est_w = 20 * _estimate_study_cost(S, K1, lr, sigma, problem.delay.delta,
-                                                      "wirtinger")
-                    if est + est_w <= budget:
-                        methods.append("wirtinger")
-        if methods:
-            fig = _agg_figure(DELAY_STUDY_SIZE)
-            plot_delay_study(S, K1, lr, deltas, methods, ax=fig.add_subplot(), tol=2e-2,
-                             sigma=sigma, bracket=bracket_search)
-            save(fig, "delay_study")
-
-    if animation and p >= 2:
-        from .animation import animate_formation, save_animation
-
-        fig = _agg_figure((5.6, 4.8), layout=None)    # a layout engine per frame is slow
-        ax = fig.add_subplot(projection="3d" if three_d else None)
-        anim = animate_formation(simulation, problem, ax=ax, frames=animation_frames,
-                                 interval=120,
-                                 leader_height=height if p == 2 else None)
-        path = out / "formation.gif"
-        save_animation(anim, path, dpi=min(dpi, 80))
-        written.append(path)
-        fig.clear()
-    return written
