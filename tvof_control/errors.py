@@ -24,6 +24,7 @@ __all__ = [
     "InformedFollowerError",
     "LeaderWeightError",
     "SwitchingError",
+    "CommunicationError",
     "DelayError",
     "FormationError",
     "RegulatorError",
@@ -166,6 +167,12 @@ class SimulationInterrupted(KeyboardInterrupt):
 
 class ScenarioError(TVOFError, ValueError):
     """A scenario file is malformed; the message names the field and position."""
+
+
+class CommunicationError(TVOFError, ValueError):
+    """A communication model (:class:`tvof_control.Communication`) is malformed: no or
+    two sending rules, a non-positive period, a loss probability outside [0, 1), a bad
+    seed, trigger or quantization step; the message names the field."""
 
 
 class TVOFWarning(UserWarning):

@@ -10,6 +10,7 @@ and the default step rule, :mod:`.driver` for the one driver loop and its steppe
 from __future__ import annotations
 
 from .closedloop import ClosedLoop, StateLayout, closed_loop
+from .communication import Communication, EventTrigger, PacketCounts
 from .history import HermiteHistory, hermite_weights
 from .integrators import DP5, RK4, Adaptive, SolverStats, breakpoints, default_step
 from .kernels import compile_kernels
@@ -19,4 +20,5 @@ from .run import simulate
 
 __all__ = ["simulate", "Simulation", "simulations_to_timeresponse", "closed_loop", "ClosedLoop",
            "StateLayout", "RK4", "DP5", "Adaptive", "SolverStats", "HermiteHistory",
-           "hermite_weights", "breakpoints", "default_step", "compile_kernels", "ZarrOutput"]
+           "hermite_weights", "breakpoints", "default_step", "compile_kernels", "ZarrOutput",
+           "Communication", "EventTrigger", "PacketCounts"]
