@@ -45,6 +45,16 @@ class Simulation:
         ``rhs_evaluations``, ``blocks``, ``wall_time`` (s), ...; a partial result (the
         ``.partial`` of a failed or interrupted run) has ``partial=True``, ``t_last`` and
         ``reason``.
+    communication : Communication or None
+        The communication model of a networked run (``simulate(...,
+        communication=...)``); None for continuous links.
+    sends : ndarray of int, shape (N + M,), or None
+        Packets sent per agent (followers ``0..N-1``, leaders ``N..N+M-1``), the one
+        at t = 0 included.
+    send_times : tuple of ndarray, or None
+        The sending instants of every agent (N + M arrays, sorted).
+    packets : PacketCounts or None
+        Delivered and lost packets per link ``(receiver, sender)``.
     xhat : list of ndarray, shape (T, n_i)
         Local observer states of the output-feedback followers
         (``xhat_i' = A_i xhat_i + B_i u_i + G_i (y_i - C_i xhat_i)``, see
@@ -85,6 +95,14 @@ class Simulation:
     #: Names, signal labels, beta, S, U of the problem (optional; see ``plot``).
     problem_info: Any = field(default=None, repr=False)
     xhat: list[np.ndarray] | None = field(default=None, repr=False)
+    #: The communication model of a networked run (None: continuous links).
+    communication: Any = field(default=None, repr=False)
+    #: Packets sent per agent, int (N + M,) (followers then leaders; None: continuous).
+    sends: np.ndarray | None = field(default=None, repr=False)
+    #: The sending instants of every agent, N + M float arrays (None: continuous).
+    send_times: tuple[np.ndarray, ...] | None = field(default=None, repr=False)
+    #: Delivered and lost packets per link (a PacketCounts; None: continuous).
+    packets: Any = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         if self.xhat is None:

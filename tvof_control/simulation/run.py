@@ -30,6 +30,7 @@ from ..errors import (
 from ..model.agents import agent_label
 from ..model.naming import ProblemInfo
 from .closedloop import ClosedLoop, closed_loop
+from .communication import Communication
 from .integrators import (
     RK4,
     Adaptive,
@@ -41,9 +42,11 @@ from .integrators import (
     rk4_plan,
     step_rate,
 )
+from .network_links import network_memory
 from .output import MemorySink, StreamSink, ZarrOutput
 from .results import Simulation
 from .steppers import integrate
+from .steppers.networked import integrate_networked
 
 __all__ = ["simulate", "estimate_work", "WorkEstimate", "MAX_STEPS", "MAX_MEMORY",
            "LONG_RUN", "AUTO_NUMPY_SECONDS"]
@@ -524,7 +527,8 @@ def simulate(design: Any, t_final: float, x0: Any, z0: Any, zeta0: Any = None, *
              prehistory: Prehistory | None = None, progress: bool | None = None,
              blas_threads: int | None = 1, backend: str | None = None,
              output: Any = None, max_steps: float | None = None,
-             max_memory: float | None = None) -> Simulation:
+             max_memory: float | None = None,
+             communication: Communication | None = None) -> Simulation:
     """Simulate the TVOF closed loop (20) + (5) with delay tau(t) and switching topologies.
 
     Followers ``x_i' = A_i x_i + B_i u_i`` with the protocol (20)
@@ -612,7 +616,17 @@ def simulate(design: Any, t_final: float, x0: Any, z0: Any, zeta0: Any = None, *
         method also stops when it takes more step attempts.
     max_memory : float, optional
         Refuse a run whose delay history, work arrays and kept outputs need more bytes
-        than this (default :data:`MAX_MEMORY`, 2 GiB).
+        than this (default :data:`MAX_MEMORY`, 2 GiB); also the packet logs of a
+        networked run.
+    communication : Communication, optional
+        Networked links (:class:`~tvof_control.Communication`: sampled or
+        event-triggered sending, packet loss, quantization; the model is in
+        :mod:`tvof_control.simulation.communication`). Default None: every link carries
+        every value continuously with its delay (the paper's case). A networked run is
+        integrated by the numpy steppers (:mod:`.steppers.networked`; asking for
+        ``backend="numba"`` warns), needs no ``prehistory`` (every packet is stamped
+        at t >= 0; a prehistory is ignored with a warning), and its result carries
+        ``communication``, ``sends``, ``send_times`` and ``packets``.
 
     Returns
     -------
@@ -658,6 +672,8 @@ def simulate(design: Any, t_final: float, x0: Any, z0: Any, zeta0: Any = None, *
     pre = _wrap_prehistory(prehistory, cl.N, cl.M, cl.q)
     requested = backend if backend is not None else opts.backend
     bk = resolve_backend(requested)
+    if communication is not None:
+        pre, requested, bk = _networked(cl, communication, t_final, pre, requested, lim_mem)
     if output is not None and not (isinstance(output, ZarrOutput) or callable(output)):
         raise SimulationError(f"output must be a callable output(t, chunk) or a ZarrOutput, "
                               f"got {type(output).__name__}")
@@ -676,7 +692,25 @@ def simulate(design: Any, t_final: float, x0: Any, z0: Any, zeta0: Any = None, *
                     blas_threads, show, output,
                     {"backend": bk, "compile_time": compile_time,
                      "estimate": {"steps": est.steps, "memory": est.memory,
-                                  "seconds": est.seconds}})
+                                  "seconds": est.seconds}}, communication)
+
+
+def _networked(cl: ClosedLoop, comm: Any, t_final: float, pre: Any, requested: str,
+               lim_mem: float) -> tuple[Any, str, str]:
+    """Checks of a networked run: the model's type, the packet-log memory; the
+    prehistory (unused: packets are stamped at t >= 0) and a numba request warned.
+    Returns ``(prehistory, requested backend, backend)``."""
+    if not isinstance(comm, Communication):
+        raise SimulationError(f"communication must be a tvof_control.Communication (or None "
+                              f"for continuous links), got {type(comm).__name__}")
+    network_memory(cl, comm, t_final, max_memory=lim_mem)
+    if pre != (None, None):
+        warnings.warn("simulate: prehistory is not used with communication= (every packet "
+                      "is stamped at t >= 0); ignored", UnusedOptionWarning, stacklevel=3)
+    if requested == "numba":
+        warnings.warn("simulate: networked runs (communication=) are integrated by the numpy "
+                      "steppers; backend='numba' ignored", UnusedOptionWarning, stacklevel=3)
+    return (None, None), "numpy", "numpy"
 
 
 def _closed_loop_of(design: Any) -> ClosedLoop:
@@ -739,7 +773,7 @@ def _horizon(t_final: Any) -> float:
 
 def _execute(cl: ClosedLoop, t_final: float, initial: tuple[Any, ...], opts: RK4 | Adaptive,
              bk: str, lim_steps: float, sink: Any, blas_threads: int | None, show: bool,
-             output: Any, extra: dict[str, Any]) -> Simulation:
+             output: Any, extra: dict[str, Any], comm: Any = None) -> Simulation:
     """Run the stepper inside the BLAS limit and the progress bar; the Simulation (or the
     last streamed sample). A failure carries ``.partial``; Ctrl-C is SimulationInterrupted.
     ``initial = (x0 blocks, z0, zeta0, t_eval, prehistory)``; ``extra`` joins the stats."""
@@ -752,7 +786,7 @@ def _execute(cl: ClosedLoop, t_final: float, initial: tuple[Any, ...], opts: RK4
             from tqdm.auto import tqdm
             bar = stack.enter_context(tqdm(total=t_final, desc="simulate", unit="s",
                                            unit_scale=False, leave=False))
-        run = _runner(opts, bk, lim_steps)
+        run = _runner(opts, bk, lim_steps, comm)
         try:
             st = run(cl, t_final, xs, z0a, zeta0a, te, opts, pre, bar, sink)
         except KeyboardInterrupt as exc:
@@ -764,7 +798,8 @@ def _execute(cl: ClosedLoop, t_final: float, initial: tuple[Any, ...], opts: RK4
         except Exception as exc:
             if getattr(exc, "partial", None) is None:
                 with contextlib.suppress(Exception):
-                    exc.partial = _partial(cl, sink, bk, str(exc))
+                    exc.partial = _network_results(_partial(cl, sink, bk, str(exc)), comm,
+                                                   sink)
             raise
         stats = st.as_dict()
         stats.update(extra)
@@ -772,10 +807,23 @@ def _execute(cl: ClosedLoop, t_final: float, initial: tuple[Any, ...], opts: RK4
         if output is not None:
             last = sink.last
             last.stats = stats
-            return last
+            return _network_results(last, comm, sink)
         # inside the BLAS limit: the outputs are tall-skinny products (T N x n by n x p),
         # which a threaded BLAS on a busy machine runs ~100x slower (N = 10,000: 7 s)
-        return _assemble(cl, te, sink.xb, sink.zeta, sink.z, stats)
+        return _network_results(_assemble(cl, te, sink.xb, sink.zeta, sink.z, stats), comm,
+                                sink)
+
+
+def _network_results(sim: Any, comm: Any, sink: Any) -> Any:
+    """``sim`` with the communication model and the packet logs of a networked run."""
+    net = getattr(sink, "network", None)
+    if sim is None or comm is None or net is None:
+        return sim
+    sim.communication = comm
+    sim.sends = net.sends.copy()
+    sim.send_times = net.send_times()
+    sim.packets = net.packets()
+    return sim
 
 
 def _is_design(obj: Any) -> bool:
@@ -872,7 +920,10 @@ def _auto_backend(cl: ClosedLoop, t_final: float, opts: RK4 | Adaptive, samples:
     return "numba", est
 
 
-def _runner(opts: RK4 | Adaptive, backend: str, max_steps: float) -> Callable[..., Any]:
+def _runner(opts: RK4 | Adaptive, backend: str, max_steps: float, comm: Any = None
+            ) -> Callable[..., Any]:
+    if comm is not None:
+        return partial(integrate_networked, comm=comm, max_steps=max_steps)
     return partial(integrate, backend=backend, max_steps=max_steps)
 
 
