@@ -27,8 +27,9 @@ from typing import IO, Any
 
 import numpy as np
 
-from ..errors import SimulationError
+from ..errors import SimulationError, TVOFError
 from ..io.files import atomic_write, describe_path, open_regular_file
+from .communication import Communication, PacketCounts
 
 __all__ = ["save_simulation", "load_simulation", "FORMAT", "jsonable"]
 
@@ -188,6 +189,14 @@ def _pack(sim: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         elif f.name == "problem_info" and v is not None:
             values[f.name] = _info_json(v)
             layout[f.name] = "json"
+        elif f.name == "communication":
+            values[f.name] = None if v is None else _comm_json(v)
+            layout[f.name] = "communication"
+        elif f.name == "packets" and v is not None:
+            arrays["packets_links"] = np.array(v.links, dtype=np.int64).reshape(-1, 2)
+            arrays["packets_delivered"] = np.asarray(v.delivered, dtype=np.int64)
+            arrays["packets_lost"] = np.asarray(v.lost, dtype=np.int64)
+            layout[f.name] = "packets"
         elif f.name == "xhat" and v is not None and all(
                 e is x for e, x in zip(v, sim.x, strict=False)):
             values[f.name] = None          # state feedback: xhat is x (not stored twice)
@@ -206,6 +215,16 @@ def _pack(sim: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     N = len(sim.x)
     meta = {"format": FORMAT, "N": N, "stats": stats, "fields": layout, "values": values}
     return arrays, meta
+
+
+def _comm_json(comm: Any) -> dict[str, Any]:
+    """The communication model as JSON; a callable loss cannot be written."""
+    try:
+        return comm.to_dict()
+    except TVOFError as exc:
+        raise SimulationError(f"Simulation.save: {exc}; to save the run anyway set "
+                              "sim.communication = None (the sends, send times and packet "
+                              "counts are kept)") from exc
 
 
 def _array(a: np.ndarray, name: str) -> np.ndarray:
@@ -332,7 +351,9 @@ def _validate(arrays: dict[str, np.ndarray], meta: dict[str, Any], name: str) ->
                 kind[1], int) and not isinstance(kind[1], bool) and 0 <= kind[1] <= 10**7:
             prefix = _LIST_PREFIX.get(field_name, field_name)
             expected.update(f"{prefix}_{i}" for i in range(kind[1]))
-        elif kind not in ("json", "problem_info"):
+        elif kind == "packets":
+            expected.update(f"packets_{k}" for k in ("links", "delivered", "lost"))
+        elif kind not in ("json", "problem_info", "communication"):
             raise bad(f"{name}: meta 'fields' has the unknown layout "
                       f"{describe_path(repr(kind), 60)} for {field_name!r}")
     missing = sorted(expected - set(arrays), key=_natural)
@@ -456,6 +477,21 @@ def _unpack(cls: type, arrays: dict[str, np.ndarray], meta: dict[str, Any], name
                 except (ValueError, TypeError, KeyError) as exc:
                     raise SimulationError(f"{name}: meta 'values' has a malformed "
                                           f"problem_info record ({exc})") from exc
+        elif kind == "communication":
+            rec = values.get(field_name)
+            try:
+                kwargs[field_name] = None if rec is None else Communication.from_dict(rec)
+            except TVOFError as exc:
+                raise SimulationError(f"{name}: meta 'values' has a malformed communication "
+                                      f"record ({exc})") from exc
+        elif kind == "packets":
+            lk = arrays["packets_links"]
+            try:
+                kwargs[field_name] = PacketCounts(tuple(map(tuple, lk.reshape(-1, 2).tolist())),
+                                                  arrays["packets_delivered"],
+                                                  arrays["packets_lost"])
+            except (TVOFError, ValueError) as exc:
+                raise SimulationError(f"{name}: malformed packet counts ({exc})") from exc
         elif kind == "json":
             if field_name not in values:
                 raise SimulationError(f"{name}: meta 'values' has no entry for "

@@ -13,6 +13,7 @@ arrays.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -81,6 +82,46 @@ def _check_units(units: Any) -> dict[str, str]:
         if not isinstance(v, str):
             raise TVOFError(f"units[{k!r}] must be a str such as 'm', got {type(v).__name__}")
     return dict(units)
+
+
+
+def network_variables(sim: Any, nm: dict[str, Any], data_vars: dict[str, Any],
+                      coords: dict[str, Any], ds_attrs: dict[str, Any]) -> None:
+    """The packet logs of a networked run as Dataset variables: ``sends`` (agent),
+    ``send_times`` (agent, send; NaN-padded), ``packets_delivered`` / ``packets_lost``
+    (link, with the coordinates ``link_receiver`` / ``link_sender``, 0-based agents) and
+    the attribute ``communication`` (the model as JSON, or its repr with a callable loss)."""
+    names = list(nm["followers"]) + list(nm["leaders"])
+    times = sim.send_times or ()
+    width = max((len(v) for v in times), default=0)
+    grid = np.full((len(times), width), np.nan)
+    for j, v in enumerate(times):
+        grid[j, :len(v)] = v
+    coords["agent"] = ("agent", np.array(names, dtype=object),
+                       {"long_name": "sending agent (followers 0..N-1, leaders N..N+M-1)"})
+    data_vars["sends"] = ("agent", np.asarray(sim.sends, dtype=np.int64),
+                          {"long_name": "packets sent per agent (the one at t = 0 included)",
+                           "units": ""})
+    data_vars["send_times"] = (("agent", "send"), grid,
+                               {"long_name": "sending instants per agent", "units": "s",
+                                "padding": "NaN beyond the agent's sends"})
+    pk = sim.packets
+    if pk is not None:
+        links = np.array(pk.links, dtype=np.int64).reshape(-1, 2)
+        coords["link_receiver"] = ("link", links[:, 0], {"long_name": "receiver (0-based)"})
+        coords["link_sender"] = ("link", links[:, 1], {"long_name": "sender (0-based)"})
+        data_vars["packets_delivered"] = ("link", pk.delivered,
+                                          {"long_name": "packets delivered per link",
+                                           "units": ""})
+        data_vars["packets_lost"] = ("link", pk.lost, {"long_name": "packets lost per link",
+                                                       "units": ""})
+        ds_attrs["loss_fraction"] = float(pk.loss_fraction)
+    comm = sim.communication
+    if comm is not None:
+        try:
+            ds_attrs["communication"] = json.dumps(comm.to_dict())
+        except TVOFError:
+            ds_attrs["communication"] = repr(comm)
 
 
 def simulation_to_xarray(sim: Any, problem: Any = None, *, units: Any = None) -> Any:
@@ -169,6 +210,8 @@ def simulation_to_xarray(sim: Any, problem: Any = None, *, units: Any = None) ->
     if sim.stats.get("partial"):
         ds_attrs["partial"] = 1
         ds_attrs["reason"] = str(sim.stats.get("reason", ""))
+    if sim.sends is not None:
+        network_variables(sim, nm, data_vars, coords, ds_attrs)
     return xr.Dataset(data_vars, coords=coords, attrs=ds_attrs)
 
 

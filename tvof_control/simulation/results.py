@@ -105,6 +105,10 @@ class Simulation:
     packets: Any = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
+        if self.send_times is not None:
+            self.send_times = tuple(np.asarray(v, dtype=float) for v in self.send_times)
+        if self.sends is not None:
+            self.sends = np.asarray(self.sends, dtype=np.int64)
         if self.xhat is None:
             self.xhat = list(self.x)
             return
