@@ -448,8 +448,11 @@ def _simulate(run: _Run, out: _Out) -> Any:
     t0 = time.perf_counter()
     try:
         with _progress_bar(not out.quiet) as progress:
+            kw: dict[str, Any] = {}
+            if getattr(sc, "communication", None) is not None:   # sampled / triggered links
+                kw["communication"] = sc.communication
             return sim_mod.simulate(design, run.t_final, sc.x0, sc.z0, sc.zeta0,
-                                    progress=progress)
+                                    progress=progress, **kw)
     finally:
         run.timings["simulation"] = time.perf_counter() - t0
 

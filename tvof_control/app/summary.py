@@ -16,6 +16,7 @@ from .. import __version__
 from ..model.naming import ProblemInfo
 from ..utils.jsonio import to_json
 from ..utils.text import MAX_AGENTS
+from .network import communication_json, communication_lines
 from .run import (
     _NUMBERING,
     _REFERENCE,
@@ -165,6 +166,9 @@ def summary_json(run: _Run) -> dict[str, Any]:
             data["simulation"]["reference"] = [
                 {"t": float(t), "tracking": e, "observer": o}
                 for t, (e, o) in _REFERENCE[run.scenario.name].items()]
+    net = communication_json(run.scenario, sim, _shows_certificate(run))
+    if net is not None:
+        data["communication"] = net
     if run.figures is not None:
         data["figures"] = run.figures
     if run.out is not None:
@@ -536,6 +540,12 @@ def _figure_lines(run: _Run) -> list[str]:
     return lines
 
 
+def _shows_certificate(run: _Run) -> bool:
+    """Whether the summary shows a delay certificate (or the exact margin) of K1."""
+    c = run.certification
+    return bool(c and c.get("available"))
+
+
 def summary_text(run: _Run) -> str:
     """The text summary: ``summary.txt``, and what ``design`` and ``reproduce`` print.
 
@@ -551,6 +561,8 @@ def summary_text(run: _Run) -> str:
     lines += [""] + _check_lines(run) + [""] + _design_lines(run)
     for part in (_certification_lines(run),
                  _simulation_lines(run) if run.simulation is not None else [],
+                 communication_lines(run.scenario, run.simulation, _shows_certificate(run),
+                                     _wrap),
                  _figure_lines(run)):
         if part:
             lines += [""] + part

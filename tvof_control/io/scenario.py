@@ -80,6 +80,17 @@ Schema (indices 0-based; ``[[x]]`` is a TOML array of tables)::
     [extras]                          # optional presentation data (numbers, strings)
     leader_height = 5.0
 
+    [communication]                   # optional: real links in simulations (default continuous)
+    period = 0.1                      # sampled: every agent sends at m*T ...
+    # check_period = 0.01             # ... or event-triggered: checks at l*h with
+    # [communication.trigger]         #   a send when |v - v_last| >= c0 + c1 exp(-alpha t)
+    # c0 = 0.5
+    # c1 = 2.0
+    # alpha = 0.1
+    loss = 0.2                        # optional: loss probability per packet and link
+    seed = 3                          # optional (with loss; default 0)
+    quantization = 0.01               # optional: step of the uniform quantizer
+
 :func:`load_scenario` returns a :class:`FileScenario` (a
 :class:`tvof_control.Scenario` that remembers its design options);
 :func:`dump_scenario` writes one back as TOML.
@@ -106,6 +117,7 @@ from ..model.formation import Formation
 from ..model.problem import TVOFProblem
 from ..model.switching import SwitchingSignal
 from ..model.topology import Topology
+from ..simulation.communication import Communication, EventTrigger
 from ..synthesis.algorithm import Design, design
 from ..synthesis.gains import check_k2, check_observer_gain
 from ..synthesis.options import check_network_structure, network_only_message, weight
@@ -999,12 +1011,55 @@ def _extras(doc: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+_COMMUNICATION_KEYS = ("period", "check_period", "trigger", "loss", "seed", "quantization")
+
+
+def _communication(doc: dict[str, Any], t_final: float) -> Communication | None:
+    """The ``[communication]`` table: sampled (``period``) or event-triggered
+    (``check_period`` with ``[communication.trigger]``) links, loss, quantization."""
+    if "communication" not in doc:
+        return None
+    sec = _table(doc["communication"], "communication", (), _COMMUNICATION_KEYS)
+    kw: dict[str, Any] = {}
+    for key in ("period", "check_period", "quantization"):
+        if key in sec:
+            kw[key] = _real(sec[key], f"communication.{key}", positive=True)
+    for key in ("period", "check_period"):
+        if key in kw and kw[key] > t_final:
+            raise _fail(f"communication.{key}", f"{kw[key]:g} s is longer than t_final "
+                        f"({t_final:g} s): only the send at t = 0 would happen")
+    if "loss" in sec:
+        p = _real(sec["loss"], "communication.loss", nonnegative=True)
+        if p >= 1:
+            raise _fail("communication.loss", f"expected a probability in [0, 1), got {p:g}")
+        kw["loss"] = p
+    if "seed" in sec:
+        if "loss" not in sec:
+            raise _fail("communication.seed", "a seed is used only with a loss probability "
+                        "(communication.loss)")
+        kw["seed"] = _int(sec["seed"], "communication.seed", lo=0)
+    if "trigger" in sec:
+        trig = _table(sec["trigger"], "communication.trigger", (), ("c0", "c1", "alpha"))
+        kw["trigger"] = EventTrigger(**{k: _real(v, f"communication.trigger.{k}",
+                                                 nonnegative=True) for k, v in trig.items()})
+    if ("period" in kw) == ("check_period" in kw):
+        raise _fail("communication", "give exactly one sending rule: period = T (sampled) or "
+                    "check_period = h with a [communication.trigger] table (event-triggered)")
+    if "check_period" in kw and "trigger" not in kw:
+        raise _fail("communication.trigger", "missing required table (check_period = h "
+                    "needs [communication.trigger] with c0, c1, alpha)")
+    if "period" in kw and "trigger" in kw:
+        raise _fail("communication.trigger", "a trigger is for event-triggered sending: give "
+                    "check_period = h instead of period, or drop the trigger")
+    return _wrap("communication", lambda: Communication(**kw))
+
+
 # --------------------------------------------------------------------------- public API
 
 
 _TOP_REQUIRED = ("t_final", "leaders", "followers", "topologies", "delay", "formation",
                  "initial")
-_TOP_OPTIONAL = ("name", "description", "switching", "design", "extras")
+_TOP_OPTIONAL = ("name", "description", "switching", "design", "extras", "communication")
 
 
 def _read(path_or_text: str | pathlib.Path) -> tuple[str, str, str]:
@@ -1105,10 +1160,12 @@ def _build(doc: dict[str, Any], source: str, default_name: str) -> FileScenario:
                                                     formation))
     opts, K1, K2 = _design_options(doc, problem)
     extras = _extras(doc)
+    communication = _communication(doc, t_final)
     return FileScenario(
         name=name, problem=problem, K1=K1, K2=K2,  # type: ignore[arg-type]
         x0=x0, z0=z0, zeta0=zeta0, t_final=t_final, description=description,
         extras=extras, design_options=opts, data=doc, source=source,
+        communication=communication,
     )
 
 

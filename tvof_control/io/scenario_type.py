@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from ..model.problem import TVOFProblem
+from ..simulation.communication import Communication
 from ..synthesis.algorithm import Design, design
 
 __all__ = ["Scenario"]
@@ -43,6 +44,10 @@ class Scenario:
     design_options : dict
         Further keyword arguments of :func:`tvof_control.design` (e.g. the output
         feedback options ``G``, ``observer_poles``); :meth:`design` passes them on.
+    communication : Communication or None
+        How the links carry values in a simulation of the scenario (sampled or
+        event-triggered sending, loss, quantization); None: continuous links, the
+        paper's case. The CLI's ``reproduce`` passes it to ``simulate``.
 
     Examples
     --------
@@ -70,6 +75,7 @@ class Scenario:
     description: str = ""
     extras: dict[str, Any] = field(default_factory=dict)
     design_options: dict[str, Any] = field(default_factory=dict)
+    communication: Communication | None = None
 
     def design(self, **overrides: Any) -> Design:
         """``design(problem, K2=self.K2, K1=self.K1)``; keyword arguments override.
@@ -104,5 +110,6 @@ class Scenario:
         return design(self.problem, **kw)
 
     def __repr__(self) -> str:
-        return f"<Scenario {self.name!r}: {self.problem!r}, t_final={self.t_final:g}>"
+        net = "" if self.communication is None else f", {self.communication!r}"
+        return f"<Scenario {self.name!r}: {self.problem!r}, t_final={self.t_final:g}{net}>"
 

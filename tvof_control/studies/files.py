@@ -42,6 +42,7 @@ Schema (see :doc:`/studies` for a complete example)::
     count = 3
     edge_probability = 0.3
     dwell = [5.0, 15.0]
+    loss_seed = true                    # the loss draws of [communication] use the seed
     [random.delay]                      # a random admissible delay within the file's
     kind = "sinusoid"                   #   (bound, rate_bound)
 
@@ -90,7 +91,7 @@ __all__ = ["SCENARIO_KEYS", "ScenarioFile", "StudyFile", "load_study", "read_stu
 SCENARIO_KEYS = ("name", "description", "t_final", "leaders", "followers", "topologies",
                  "switching", "delay", "formation", "initial", "design", "extras")
 _PLACEHOLDER = re.compile(r"\{([A-Za-z_][A-Za-z0-9_.]*)\}")
-_RANDOM_KEYS = ("x0", "zeta0", "z0", "topologies", "delay")
+_RANDOM_KEYS = ("x0", "zeta0", "z0", "topologies", "delay", "loss_seed")
 _TOPOLOGY_KEYS = ("count", "edge_probability", "n_informed", "weights", "informed_weights",
                   "leader_weights", "dwell")
 _DELAY_KEYS = ("kind", "n_terms", "frequencies", "mean", "knot_spacing")
@@ -224,7 +225,9 @@ class ScenarioFile:
         :func:`~tvof_control.model.random.random_topologies` plus ``count`` and
         ``dwell`` of :func:`~tvof_control.model.random.random_switching`) and
         ``delay`` (options of :func:`~tvof_control.model.random.random_delay`,
-        within the file's bound and rate bound).
+        within the file's bound and rate bound); ``loss_seed = True``: the loss
+        draws of the scenario's communication model use the point's seed (Monte
+        Carlo over loss realizations).
     base_dir : path, optional
         Where a relative ``scenario`` path is looked up (default: the working
         directory).
@@ -352,6 +355,9 @@ def _check_random(r: dict[str, Any]) -> dict[str, Any]:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
                     math.isfinite(v) and v >= 0):
                 raise StudyError(f"random.{k}: expected a scale >= 0, got {v!r}")
+        elif k == "loss_seed":
+            if not isinstance(v, bool):
+                raise StudyError(f"random.loss_seed: expected true or false, got {v!r}")
         else:
             if not isinstance(v, Mapping):
                 raise StudyError(f"random.{k}: expected a table, got {v!r}")
@@ -373,6 +379,12 @@ def _randomize(sc: Any, r: Mapping[str, Any], seed: int) -> Any:
         random_topologies,
     )
 
+    if r.get("loss_seed"):
+        comm = getattr(sc, "communication", None)
+        if comm is None or comm.loss is None or callable(comm.loss):
+            raise StudyError("random.loss_seed: the scenario has no loss probability "
+                             "(set communication.loss)")
+        sc = dataclasses.replace(sc, communication=dataclasses.replace(comm, seed=int(seed)))
     rng = np.random.default_rng(seed)
     pr = sc.problem
     switching, delay = pr.switching, pr.delay

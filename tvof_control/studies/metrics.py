@@ -34,6 +34,8 @@ The built-in metrics (:data:`METRICS` has each definition in full)::
     follower_abscissa          max_i max Re eig(A_i + B_i K2_i)                       1/s
     lambda_min, lambda_max     extreme eigenvalues of L^F over all topologies         1
     dwell_time                 shortest time between two switches (inf: none)         s
+    sends_per_second           sum of the send counts / ((N + M) T) (networked links)  1/s
+    loss_fraction              lost / sent packets, all links (networked links)       1
     tracking_error_history     ||e(t)|| on the study's time grid (array over time)    output
     observer_error_history     ||zeta_tilde(t)|| on the study's time grid             state
     output_history             y(t) = [y_1; ...; y_N] on that grid (time x output)    output
@@ -261,6 +263,9 @@ class PointContext:
 
             kw = {k: v for k, v in self.simulate_options.items() if k != "t_final"}
             sc = self.scenario
+            comm = getattr(sc, "communication", None)
+            if comm is not None:     # sampled / event-triggered links of the scenario
+                kw["communication"] = comm
             return simulate(self.design, self.t_final, sc.x0, sc.z0, sc.zeta0, **kw)
         return self._once("simulation", run)
 
@@ -418,6 +423,26 @@ def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
+def _network(ctx: PointContext, metric: str) -> Any:
+    """The simulation of a point whose scenario has a communication model."""
+    sim = ctx.simulation
+    if getattr(sim, "communication", None) is None:
+        raise StudyError(f"{metric} needs a communication model (a [communication] table in "
+                         "the scenario, or Scenario.communication): the links of this point are "
+                         "continuous and send no packets")
+    return sim
+
+
+def _sends_per_second(ctx: PointContext) -> float:
+    sim = _network(ctx, "sends_per_second")
+    sends = np.asarray(sim.sends)
+    return float(sends.sum()) / (sends.size * float(sim.t[-1]))
+
+
+def _loss_fraction(ctx: PointContext) -> float:
+    return float(_network(ctx, "loss_fraction").packets.loss_fraction)
+
+
 def _b(name: str, fn: Callable[[PointContext], Any], needs: str, units: str, definition: str,
        dims: tuple[str, ...] = ()) -> Metric:
     return Metric(name, fn, needs, units, definition, True, dims)
@@ -482,6 +507,13 @@ METRICS: dict[str, Metric] = {m.name: m for m in (
        "largest eigenvalue of L^F over all topologies (undirected topologies only)"),
     _b("dwell_time", lambda c: float(c.design.problem.switching.dwell_time), "design", "s",
        "shortest time between two consecutive switch instants (inf without switching)"),
+    _b("sends_per_second", _sends_per_second, "simulation", "1/s",
+       "packets sent per agent and second, sum(Simulation.sends) / ((N + M) T), the initial "
+       "send at t = 0 included (sampled links: about 1/period; event-triggered: the saving "
+       "against 1/check_period). Needs a communication model (else the point fails)"),
+    _b("loss_fraction", _loss_fraction, "simulation", "1",
+       "lost packets over sent packets, all links together (Simulation.packets."
+       "loss_fraction; 0 without loss). Needs a communication model (else the point fails)"),
     _b("tracking_error_history", _history("tracking"), "simulation", "output units",
        "||e(t)|| interpolated linearly on linspace(0, simulate['t_final'], n) (n = "
        "metric_options['history']['n'], default 201): an array over the dimension 'time'",
