@@ -11,10 +11,11 @@ Senders are the followers 0..N-1 (they send their estimate zeta_j) and the leade
 N..N+M-1 (they send their state z_k). Packet m of a sender is its m-th send; m = 0 is the
 send at t = 0, which every agent makes and which is never lost.
 
-* sampled links (``period`` T): every agent sends at t = m T (m T <= t_final);
+* sampled links (``period`` T): every agent sends at t = m T in [0, t_final) (a send at
+  t_final itself could not act in the run);
 * periodic event triggering (``check_period`` h, ``trigger``): sender j checks at t_l = l h
-  and sends when ``|v_j(t_l) - v_j(last send)| >= c0 + c1 exp(-alpha t_l)`` (Euclidean
-  norm, unquantized values);
+  (t_l < t_final) and sends when ``|v_j(t_l) - v_j(last send)| >= c0 + c1 exp(-alpha t_l)``
+  (Euclidean norm, unquantized values);
 * loss: packet m of sender j on the link (receiver i <- sender j) is lost iff m > 0 and
   ``np.random.default_rng([seed, i, j, m]).random() < p``; or ``loss(i, j, m)`` is True
   (never asked for m = 0);
@@ -113,7 +114,7 @@ def reference_run(design, communication, x0, z0, zeta0, t_final, t_eval, rtol=1e
     dict with ``t``, ``y`` (T, N, p), ``zeta`` (T, N, q), ``z`` (T, M, q), ``sends``
     (int array (N+M,)), ``send_times`` (tuple of N+M arrays), ``delivered`` and ``lost``
     (dicts {(receiver, sender): count} over the links of the union of the topologies,
-    counting every packet sent in [0, t_final]), ``intervals`` (number of pieces).
+    counting every packet sent in [0, t_final)), ``intervals`` (number of pieces).
     """
     pb = design.problem
     N, M, q = pb.N, pb.M, pb.q
@@ -188,9 +189,11 @@ def reference_run(design, communication, x0, z0, zeta0, t_final, t_eval, rtol=1e
     for a in sw:
         if 0 < a < t_final:
             heapq.heappush(ev, (float(a), 1, None))
-    n_checks = int(math.floor(t_final / step * (1 + 1e-12) + 1e-9))
-    for m in range(1, n_checks + 1):
-        heapq.heappush(ev, (min(m * step, t_final), 2, m))
+    # sends / checks at m * step in (0, t_final): a send at t_final could not act in the run
+    m = 1
+    while m * step < t_final * (1 - 1e-12):
+        heapq.heappush(ev, (m * step, 2, m))
+        m += 1
 
     delivered = {lk: 0 for lk in links}
     lost = {lk: 0 for lk in links}

@@ -39,10 +39,10 @@ def test_period_to_zero_converges_at_first_order(ex1):
 def test_send_counts_and_leaders_exact(ex1):
     sc, d, cont = ex1
     r = reference_run(d, {"period": 0.04}, sc.x0, sc.z0, sc.zeta0, TF, TE)
-    assert r["sends"].tolist() == [76] * 7            # t = 0, 0.04, ..., 3.0
-    np.testing.assert_allclose(r["send_times"][5], 0.04 * np.arange(76), atol=1e-13)
+    assert r["sends"].tolist() == [75] * 7            # t = 0, 0.04, ..., 2.96 (not 3.0)
+    np.testing.assert_allclose(r["send_times"][5], 0.04 * np.arange(75), atol=1e-13)
     np.testing.assert_allclose(r["z"], cont["z"], rtol=0, atol=1e-12)
-    assert all(v == 76 for v in r["delivered"].values())
+    assert all(v == 75 for v in r["delivered"].values())
     assert all(v == 0 for v in r["lost"].values())
 
 
@@ -60,7 +60,7 @@ def test_trigger_saves_sends_and_loss_stream(ex1):
     r = reference_run(d, {"check_period": 0.01, "trigger": {"c0": 0.5, "c1": 2.0, "alpha": 0.1},
                           "loss": 0.2, "seed": 3, "quantization": 0.01},
                       sc.x0, sc.z0, sc.zeta0, TF, TE)
-    assert (r["sends"] < 301).all() and (r["sends"] >= 1).all()
+    assert (r["sends"] < 300).all() and (r["sends"] >= 1).all()
     # the loss log follows the documented stream exactly
     for (i, j), nl in r["lost"].items():
         m = r["sends"][j]
