@@ -146,11 +146,12 @@ def communication_json(scenario: Any, sim: Any, certified: bool) -> dict[str, An
             "certificate_scope": certificate_scope(comm) if certified else None}
 
 
-def communication_lines(scenario: Any, sim: Any, certified: bool,
-                        wrap: Any) -> list[str]:
+def communication_lines(scenario: Any, sim: Any, certified: bool, wrap: Any,
+                        names: Any = None) -> list[str]:
     """The ``Links:`` section of the text summary ([] for continuous links).
 
-    ``wrap(text, indent, more)`` is the summary's line wrapper.
+    ``wrap(text, indent, more)`` is the summary's line wrapper; ``names`` the agents'
+    names, followers then leaders (default ``agent 0``, ``agent 1``, ...).
     """
     comm = getattr(scenario, "communication", None)
     if comm is None:
@@ -164,8 +165,10 @@ def communication_lines(scenario: Any, sim: Any, certified: bool,
             full = len(net["sends"]) * net["sends_at_every_check"]
             ref = (f" (sending at every check: {net['sends_at_every_check']} per agent; "
                    f"{1 - net['sends_total'] / full:.1%} saved)")
-        lines += wrap(f"sends per agent: {', '.join(str(s) for s in net['sends'])}; "
-                      f"{per} per agent and second{ref}")
+        who = list(names) if names is not None else [f"agent {j}" for j in
+                                                     range(len(net["sends"]))]
+        counts = ", ".join(f"{w} {s}" for w, s in zip(who, net["sends"], strict=True))
+        lines += wrap(f"sends: {counts}; {per} per agent and second{ref}")
         pk = net.get("packets")
         if pk is not None:
             lines += wrap(f"packets on {len(pk['links'])} links: {pk['delivered_total']} "

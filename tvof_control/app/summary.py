@@ -562,7 +562,8 @@ def summary_text(run: _Run) -> str:
     for part in (_certification_lines(run),
                  _simulation_lines(run) if run.simulation is not None else [],
                  communication_lines(run.scenario, run.simulation, _shows_certificate(run),
-                                     _wrap),
+                                     _wrap, [*run.info.follower_names,
+                                             *run.info.leader_names]),
                  _figure_lines(run)):
         if part:
             lines += [""] + part

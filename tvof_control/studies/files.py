@@ -89,7 +89,8 @@ __all__ = ["SCENARIO_KEYS", "ScenarioFile", "StudyFile", "load_study", "read_stu
 
 #: Top-level keys of a scenario file (a dotted study key starts with one of them).
 SCENARIO_KEYS = ("name", "description", "t_final", "leaders", "followers", "topologies",
-                 "switching", "delay", "formation", "initial", "design", "extras")
+                 "switching", "delay", "formation", "initial", "design", "extras",
+                 "communication")
 _PLACEHOLDER = re.compile(r"\{([A-Za-z_][A-Za-z0-9_.]*)\}")
 _RANDOM_KEYS = ("x0", "zeta0", "z0", "topologies", "delay", "loss_seed")
 _TOPOLOGY_KEYS = ("count", "edge_probability", "n_informed", "weights", "informed_weights",
