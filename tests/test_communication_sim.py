@@ -83,7 +83,7 @@ def test_cases_exercise_what_they_name(refs):
     assert (refs["triggered"]["sends"] > 3).all()
     lost = sum(refs["sampled_loss20"]["lost"].values())
     sent = lost + sum(refs["sampled_loss20"]["delivered"].values())
-    assert 0.15 < lost / sent < 0.2
+    assert lost * 5 == sent            # 40 packets per link (m = 0..39), 8 of them lost
     assert np.abs(refs["quantized"]["y"] - refs["sampled"]["y"]).max() > 1e-4
     assert sum(refs["triggered_quantized_lossy"]["lost"].values()) > 0
 

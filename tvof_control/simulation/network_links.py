@@ -17,9 +17,8 @@ is a constant vector (:meth:`PacketNetwork.coupling`), and the observer is
 The events of a networked run, all of them step ends of every stepper:
 
 * the sending instants ``m T`` (sampled) or the check instants ``l h``
-  (event-triggered) in ``(0, t_final]``, ``m = 1 .. floor(t_final / T)`` (an instant
-  within a relative 1e-12 of ``t_final`` is ``t_final``); a send at ``t_final`` is
-  made and counted, though it cannot change the run;
+  (event-triggered) in ``(0, t_final)`` -- a send at ``t_final`` itself could not
+  change the run and is not made;
 * the arrival instants: a packet stamped ``t_s`` on a link with delay ``tau_l`` is
   usable from the root of ``t - tau_l(t) = t_s`` (at ``t_s`` itself when
   ``tau_l(t_s) = 0``); the packets stamped 0 are usable from ``t = 0``;
@@ -46,7 +45,7 @@ from .integrators import _lag_root, delay_guards, leaders_out
 
 __all__ = ["PacketNetwork", "network_memory"]
 
-#: Relative distance below which a sending instant counts as t_final.
+#: Relative distance to t_final below which a sending instant counts as t_final (not made).
 END_TOL = 1e-12
 
 
@@ -151,7 +150,7 @@ class PacketNetwork:
         self.times: list[list[float]] = [[] for _ in range(N + M)]
         self.last = np.zeros((N + M, q))
         self.check = 1                       # index of the next sending / check instant
-        self.n_checks = int(math.floor(self.t_final / comm.interval * (1.0 + END_TOL) + 1e-9))
+        self.end = self.t_final * (1.0 - END_TOL)
         sw = [a for a, _, _ in cl.problem.switching.intervals(self.t_final)[1:]]
         self.switches = sorted(float(a) for a in sw if 0.0 < a < self.t_final)
         self.sw_pos = 0
@@ -164,8 +163,9 @@ class PacketNetwork:
         """The first event after ``t`` (a sending/check instant, an arrival, a switch, or
         ``t_final``)."""
         nxt = self.t_final
-        if self.check <= self.n_checks:
-            nxt = min(nxt, self._instant(self.check))
+        ts = self.comm.send_instant(self.check)
+        if ts < self.end:
+            nxt = min(nxt, ts)
         while self.sw_pos < len(self.switches) and self.switches[self.sw_pos] <= t:
             self.sw_pos += 1
         if self.sw_pos < len(self.switches):
@@ -182,14 +182,11 @@ class PacketNetwork:
             while fl and fl[0][0] <= t:
                 _, stamp, val, own = fl.popleft()
                 self.held_stamp[e], self.held_val[e], self.held_own[e] = stamp, val, own
-        if self.check <= self.n_checks and self._instant(self.check) <= t:
-            ts = self._instant(self.check)
+        ts = self.comm.send_instant(self.check)
+        if ts <= t and ts < self.end:
             self.check += 1
             z = leaders_out(self.cl, self.z0, np.array([ts]))[0]
             self._send_all(ts, zeta, z, first=False)
-
-    def _instant(self, m: int) -> float:
-        return min(self.comm.send_instant(m), self.t_final)
 
     def _arrival(self, l: int, ts: float) -> float:
         """Arrival of a packet stamped ts on a link of delay group l."""

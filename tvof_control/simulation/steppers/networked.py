@@ -70,7 +70,7 @@ class NetworkedStepper:
     >>> s = NetworkedStepper(tv.simulation.RK4(dt=0.01), tv.Communication(period=0.1))
     >>> st = drive(s, run)
     >>> st.steps, s.network.sends.tolist()
-    (109, [11, 11, 11, 11, 11, 11, 11])
+    (109, [10, 10, 10, 10, 10, 10, 10])
     """
 
     def __init__(self, opts: RK4 | Adaptive, comm: Communication,
@@ -321,7 +321,7 @@ def integrate_networked(cl: Any, t_final: float, x0: list[np.ndarray], z0: np.nd
     ...                          np.asarray(sc.zeta0), te, tv.simulation.Adaptive(),
     ...                          sink=sink, comm=tv.Communication(period=0.25))
     >>> st.method, sink.network.sends.tolist()
-    ('adaptive', [5, 5, 5, 5, 5, 5, 5])
+    ('adaptive', [4, 4, 4, 4, 4, 4, 4])
     """
     run = Run(cl, t_final, x0, z0, zeta0, t_eval, prehistory, progress, sink)
     return drive(NetworkedStepper(opts, comm, max_steps), run)
