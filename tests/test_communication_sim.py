@@ -179,7 +179,7 @@ def test_bad_inputs_refused(ex1):
     with pytest.raises(SimulationError, match="communication must be a tvof_control"
                                               ".Communication.*got dict"):
         tv.simulate(d, 1.0, sc.x0, sc.z0, sc.zeta0, communication={"period": 0.1})
-    with pytest.raises(ResourceError, match="packet logs.*sending instants"):
+    with pytest.raises(ResourceError, match="keeping the packet logs.*sending instants"):
         tv.simulate(d, 1.0, sc.x0, sc.z0, sc.zeta0, max_memory=1e6,
                     communication=tv.Communication(period=1e-7))
     with pytest.warns(UnusedOptionWarning, match="prehistory is not used"):

@@ -2,7 +2,8 @@ r"""Networked links: sampled or event-triggered sending, packet loss, quantizati
 
 Without a communication model (``simulate(..., communication=None)``) every link
 carries every value continuously, with only its delay: the paper's observer. A
-:class:`Communication` object replaces that by time-stamped packets:
+:class:`~tvof_control.simulation.communication.Communication` object replaces that by
+time-stamped packets:
 
 .. math::
 
@@ -26,8 +27,9 @@ carries every value continuously, with only its delay: the paper's observer. A
   usable at ``t`` (the latest stamp :math:`\le \max(t - \tau_{ij}(t), 0)`); the
   receiver evaluates its own estimate at the same stamp (it keeps its own past);
 * **loss** -- a probability ``p`` (independent Bernoulli draws per
-  ``(receiver, sender, m)``, see :meth:`Communication.is_lost` for the stream) or a
-  callable ``lost(receiver, sender, m) -> bool`` (a measured loss trace);
+  ``(receiver, sender, m)``, see
+  :meth:`~tvof_control.simulation.communication.Communication.is_lost` for the stream)
+  or a callable ``lost(receiver, sender, m) -> bool`` (a measured loss trace);
 * **quantization** -- :math:`q(v) = \Delta\,\mathrm{round}(v/\Delta)` applied to every
   sent value (numpy's rounding, half to even); the receiver's own term stays exact.
 

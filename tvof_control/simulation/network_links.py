@@ -1,18 +1,21 @@
-r"""Packet bookkeeping of a networked run (:class:`~.communication.Communication`).
+r"""Packet bookkeeping of a networked run
+(:class:`~tvof_control.simulation.communication.Communication`).
 
-:class:`PacketNetwork` holds, per link ``(receiver i, sender j, delay group l)`` of
-any topology of the run, the packet the receiver currently uses (its stamp, the
-sender's quantized value and the receiver's own exact estimate at that stamp) and the
-packets in flight (FIFO: ``t - tau_l(t)`` is increasing, so packets arrive in the
-order they were sent). Between two events the coupling of follower i,
+:class:`~tvof_control.simulation.network_links.PacketNetwork` holds, per link
+``(receiver i, sender j, delay group l)`` of any topology of the run, the packet the
+receiver currently uses (its stamp, the sender's quantized value and the receiver's
+own exact estimate at that stamp) and the packets in flight (FIFO: ``t - tau_l(t)``
+is increasing, so packets arrive in the order they were sent). Between two events the
+coupling of follower i,
 
 .. math::
 
     c_i = \sum_j w_{ij}(\sigma)\big(\zeta_i(s_{ij}) - q(\zeta_j(s_{ij}))\big)
         + \sum_k w_{ik}(\sigma)\big(\zeta_i(s_{ik}) - q(z_k(s_{ik}))\big),
 
-is a constant vector (:meth:`PacketNetwork.coupling`), and the observer is
-``zeta_i' = S zeta_i - K1 c_i``.
+is a constant vector
+(:meth:`~tvof_control.simulation.network_links.PacketNetwork.coupling`), and the
+observer is ``zeta_i' = S zeta_i - K1 c_i``.
 
 The events of a networked run, all of them step ends of every stepper:
 
@@ -25,8 +28,10 @@ The events of a networked run, all of them step ends of every stepper:
 * the switching instants (the weights ``w(sigma)`` change).
 
 Which of these come next is known only after the previous piece is integrated (a
-trigger decision reads the state), so the stepper asks :meth:`PacketNetwork.next_event`
-after each piece and calls :meth:`PacketNetwork.at_event` with the state there.
+trigger decision reads the state), so the stepper asks
+:meth:`~tvof_control.simulation.network_links.PacketNetwork.next_event` after each
+piece and calls :meth:`~tvof_control.simulation.network_links.PacketNetwork.at_event`
+with the state there.
 """
 
 from __future__ import annotations
@@ -85,13 +90,25 @@ def network_memory(cl: ClosedLoop, comm: Communication, t_final: float,
     (``(N + M) (t_final / T + 1)`` floats) and the packets in flight
     (``links (sigma / T + 2)`` packets of ``2 q + 2`` floats plus ~200 bytes of Python
     overhead each). Returns the estimate in bytes.
+
+    Examples
+    --------
+    >>> import tvof_control as tv
+    >>> from tvof_control.simulation.network_links import network_memory
+    >>> cl = tv.simulation.closed_loop(tv.examples.example1().design())
+    >>> network_memory(cl, tv.Communication(period=0.1), 50.0) < 10**6
+    True
+    >>> network_memory(cl, tv.Communication(period=1e-9), 50.0, max_memory="1MB")
+    Traceback (most recent call last):
+    ...
+    tvof_control.errors.ResourceError: keeping the packet logs of this networked simulation ...
     """
     recv, _, _, _ = _links(cl)
     n_send = t_final / comm.interval + 1.0
     sigma = max(float(d.bound) for d, _, _ in cl.delay_groups)
     flight = recv.size * (sigma / comm.interval + 2.0) * (8.0 * (2 * cl.q + 2) + 200.0)
     est = 8.0 * (cl.N + cl.M) * n_send + flight + 8.0 * recv.size * (2 * cl.q + 4)
-    check_memory(est, "the packet logs of this networked simulation",
+    check_memory(est, "keeping the packet logs of this networked simulation",
                  {"agents": cl.N + cl.M, "links": int(recv.size),
                   "sending instants": int(math.ceil(n_send)),
                   "packets in flight per link": int(math.ceil(sigma / comm.interval + 2))},

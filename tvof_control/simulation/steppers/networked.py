@@ -1,9 +1,9 @@
 r"""The stepper of networked runs (sampled, lossy, event-triggered, quantized links).
 
 With a :class:`~tvof_control.Communication` model the observers read no delayed
-continuous values: between two events (:mod:`..network_links`) the coupling held by
-every follower is a constant vector ``c`` (N, q), and the whole closed loop is the
-ordinary differential equation
+continuous values: between two events (:mod:`tvof_control.simulation.network_links`)
+the coupling held by every follower is a constant vector ``c`` (N, q), and the whole
+closed loop is the ordinary differential equation
 
 .. math::
 
@@ -305,8 +305,9 @@ def integrate_networked(cl: Any, t_final: float, x0: list[np.ndarray], z0: np.nd
                         prehistory: Any = (None, None), progress: Any = None, sink: Any = None,
                         *, comm: Communication, max_steps: float | None = None
                         ) -> SolverStats:
-    """Integrate a networked run (the signature of :func:`~.integrate` plus ``comm``); the
-    packet bookkeeping is left on ``sink.network`` (also when the run fails).
+    """Integrate a networked run (the signature of
+    :func:`~tvof_control.simulation.steppers.integrate` plus ``comm``); the packet
+    bookkeeping is left on ``sink.network`` (also when the run fails).
 
     Examples
     --------
