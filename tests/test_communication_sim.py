@@ -208,3 +208,38 @@ def test_save_load_and_xarray_keep_the_packet_logs(ex1, tmp_path):
         lossy = _run(ex1, CASES["sampled_loss20"], t_final=0.5, t_eval=None)
     with pytest.raises(SimulationError, match="callable loss cannot be written"):
         lossy.save(tmp_path / "callable")
+
+
+def test_output_feedback_per_link_delays_converge_at_first_order():
+    """The directed example: per-link delays, output feedback on followers 1 and 3 (their
+    local observers stay local, only zeta is networked). max |sampled - continuous| in y,
+    zeta and xhat over 3 s: measured ratios 2.041 (T = 0.04 -> 0.02), 2.026 (0.02 -> 0.01)."""
+    sc = tv.examples.directed_example()
+    d = sc.design()
+    assert any(g is not None for g in d.G)
+    te = np.linspace(0.0, 3.0, 31)
+    cont = tv.simulate(d, 3.0, sc.x0, sc.z0, sc.zeta0, t_eval=te)
+    errs = []
+    for T in (0.04, 0.02, 0.01):
+        s = tv.simulate(d, 3.0, sc.x0, sc.z0, sc.zeta0, t_eval=te,
+                        communication=tv.Communication(period=T))
+        errs.append(max(np.abs(s.y - cont.y).max(), np.abs(s.zeta - cont.zeta).max(),
+                        max(np.abs(a - b).max() for a, b in zip(s.xhat, cont.xhat,
+                                                                 strict=True))))
+    ratios = [errs[0] / errs[1], errs[1] / errs[2]]
+    assert all(1.9 <= r <= 2.1 for r in ratios), (errs, ratios)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["sampled_loss20", "triggered_quantized_lossy"])
+def test_long_horizon_matches_reference(ex1, case):
+    """20 s (the trigger threshold has decayed to c0 + 2 e^-2): both methods <= 1e-6."""
+    sc, d = ex1
+    te = np.linspace(0.0, 20.0, 201)
+    ref = reference_run(d, CASES[case], sc.x0, sc.z0, sc.zeta0, 20.0, te)
+    for method in ("rk4", "adaptive"):
+        sim = _run(ex1, CASES[case], t_final=20.0, t_eval=te, method=method)
+        for name in ("y", "zeta", "z"):
+            err = np.abs(getattr(sim, name) - ref[name]).max()
+            assert err <= TOL, (method, name, err)
+        np.testing.assert_array_equal(sim.sends, ref["sends"])

@@ -385,6 +385,12 @@ class Simulation:
             f"  |e(t_end)| = {nrm['tracking'][-1]:.3e}   |zeta_tilde(t_end)| = "
             f"{nrm['observer'][-1]:.3e}   |V(t_end)| = {nrm['formation'][-1]:.3e}",
         ]
+        if self.sends is not None:
+            line = (f"  links: {self.communication!r}, {int(self.sends.sum())} packets sent "
+                    f"(per agent {self.sends.min()}..{self.sends.max()})")
+            if self.packets is not None:
+                line += f", loss fraction {self.packets.loss_fraction:.3g}"
+            lines.append(line)
         return "\n".join(lines)
 
     def __repr__(self) -> str:
