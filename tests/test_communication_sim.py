@@ -14,6 +14,7 @@ from communication_reference import bernoulli_lost, reference_run
 
 import tvof_control as tv
 from tvof_control.errors import ResourceError, SimulationError, UnusedOptionWarning
+from tvof_control.model import Formation, TVOFProblem
 
 T_REF = 4.0
 TE_REF = np.linspace(0.0, T_REF, 41)
@@ -182,6 +183,23 @@ def test_bad_inputs_refused(ex1):
     with pytest.raises(ResourceError, match="keeping the packet logs.*sending instants"):
         tv.simulate(d, 1.0, sc.x0, sc.z0, sc.zeta0, max_memory=1e6,
                     communication=tv.Communication(period=1e-7))
+    with pytest.raises(SimulationError, match=r"at least 2e\+06 integration steps.*"
+                                              r"max_steps = 1e\+06"):
+        tv.simulate(d, 10.0, sc.x0, sc.z0, sc.zeta0, max_steps=1e6,
+                    communication=tv.Communication(period=1e-5))
+    pb = d.problem
+
+    def bad_h(t):                                   # follower 2's first entry: NaN after 0.3 s
+        out = np.asarray(pb.formation.h(t), dtype=float).copy()
+        out[..., 1, 0] = np.where(np.asarray(t) > 0.3, np.nan, out[..., 1, 0])
+        return out
+
+    problem = TVOFProblem(pb.followers, pb.leaders, pb.switching, pb.delay,
+                          Formation(bad_h, pb.formation.hdot))
+    dd = dataclasses.replace(d, problem=problem)
+    with pytest.raises(SimulationError, match=r"formation h\(t\) of follower 2 is NaN at "
+                                              r"t = 0\.3"):
+        tv.simulate(dd, 1.0, sc.x0, sc.z0, sc.zeta0, communication=tv.Communication(period=0.1))
     with pytest.warns(UnusedOptionWarning, match="prehistory is not used"):
         tv.simulate(d, 0.2, sc.x0, sc.z0, sc.zeta0, communication=tv.Communication(period=0.1),
                     prehistory=lambda t: (np.asarray(sc.zeta0), np.asarray(sc.z0)))

@@ -673,7 +673,8 @@ def simulate(design: Any, t_final: float, x0: Any, z0: Any, zeta0: Any = None, *
     requested = backend if backend is not None else opts.backend
     bk = resolve_backend(requested)
     if communication is not None:
-        pre, requested, bk = _networked(cl, communication, t_final, pre, requested, lim_mem)
+        pre, requested, bk = _networked(cl, communication, t_final, pre, requested, lim_mem,
+                                        lim_steps)
     if output is not None and not (isinstance(output, ZarrOutput) or callable(output)):
         raise SimulationError(f"output must be a callable output(t, chunk) or a ZarrOutput, "
                               f"got {type(output).__name__}")
@@ -696,14 +697,22 @@ def simulate(design: Any, t_final: float, x0: Any, z0: Any, zeta0: Any = None, *
 
 
 def _networked(cl: ClosedLoop, comm: Any, t_final: float, pre: Any, requested: str,
-               lim_mem: float) -> tuple[Any, str, str]:
-    """Checks of a networked run: the model's type, the packet-log memory; the
+               lim_mem: float, lim_steps: float) -> tuple[Any, str, str]:
+    """Checks of a networked run: the model's type, the packet-log memory, the steps
+    its events force (a sending instant and an arrival per period at least); the
     prehistory (unused: packets are stamped at t >= 0) and a numba request warned.
     Returns ``(prehistory, requested backend, backend)``."""
     if not isinstance(comm, Communication):
         raise SimulationError(f"communication must be a tvof_control.Communication (or None "
                               f"for continuous links), got {type(comm).__name__}")
     network_memory(cl, comm, t_final, max_memory=lim_mem)
+    forced = 2.0 * t_final / comm.interval
+    if forced > lim_steps:
+        raise SimulationError(f"this networked run takes at least {forced:.3g} integration "
+                              f"steps (a sending instant and an arrival every "
+                              f"{comm.interval:g} s over t_final = {t_final:g} s), more than "
+                              f"max_steps = {lim_steps:.3g}; use a longer period or check "
+                              "period, a shorter t_final, or raise max_steps")
     if pre != (None, None):
         warnings.warn("simulate: prehistory is not used with communication= (every packet "
                       "is stamped at t >= 0); ignored", UnusedOptionWarning, stacklevel=3)

@@ -41,7 +41,7 @@ from ...model.agents import agent_label
 from ..communication import Communication
 from ..dp5 import local_tolerance
 from ..driver import Run, drive
-from ..integrators import RK4, Adaptive, SolverStats, default_step
+from ..integrators import RK4, Adaptive, SolverStats, default_step, nonfinite_formation
 from ..network_links import PacketNetwork
 from ..tableau import BLOWUP, DP5_A, DP5_C, DP5_E
 
@@ -169,8 +169,8 @@ class NetworkedStepper:
         g = (self.Fh @ h.T + self.Fhd @ hd.T).T
         if not np.all(np.isfinite(g)):
             k = int(np.argmax(~np.isfinite(g).all(axis=1)))
-            raise SimulationError(f"the formation h(t) or h'(t) is NaN/inf at t = "
-                                  f"{float(t[k]):.6g} (found while simulating)")
+            raise nonfinite_formation(fm, float(t[k]), h[k].reshape(N, q),
+                                      hd[k].reshape(N, q), "while simulating")
         return g
 
     def _f(self, y: np.ndarray, g: np.ndarray) -> np.ndarray:
