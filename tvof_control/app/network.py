@@ -16,8 +16,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["certificate_scope", "communication_json", "communication_lines",
-           "describe_communication"]
+__all__ = ["certificate_scope", "describe_communication"]
 
 
 def describe_communication(comm: Any) -> str:

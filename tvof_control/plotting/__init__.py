@@ -10,12 +10,14 @@ and draws in one call. Figures name agents as the paper numbers them (followers
 1..N, leaders N+1..N+M) or by their systems' names; the Python API stays 0-based.
 
 Modules: :mod:`.figures` (time plots, snapshots, spectra, ``save_all_figures``),
+:mod:`.communication` (the send instants of a networked simulation),
 :mod:`.topology` (graphs with links routed around the nodes), :mod:`.animation`,
 and :mod:`._common` (the result object and helpers they share).
 """
 
 from ._common import TVOFPlot
 from .animation import animate_formation, save_animation
+from .communication import plot_send_instants
 from .figures import (
     FigureFiles,
     default_snapshot_times,
@@ -38,5 +40,5 @@ __all__ = [
     "plot_characteristic_roots", "plot_network_roots", "plot_delay_study", "delay_study",
     "default_snapshot_times",
     "animate_formation", "save_animation", "save_all_figures", "FigureFiles",
-    "topology_layout", "PlotWarning",
+    "topology_layout", "PlotWarning", "plot_send_instants",
 ]

@@ -50,6 +50,7 @@ from ._common import (
     _switch_instants,
     _time_indices,
 )
+from .communication import plot_send_instants
 from .delays import (
     DELAY_STUDY_SIZE,
     _estimate_study_cost,
@@ -790,7 +791,9 @@ def save_all_figures(scenario: Any, design: Any, simulation: Any, out_dir: str |
     Files (each in every format of ``formats``): ``topologies``, ``switching``,
     ``snapshots`` (p >= 2; for p = 1 ``notes["snapshots"]`` says why not), ``outputs``,
     ``observer_errors``, ``tracking_errors``,
-    ``formation_errors``, ``characteristic_roots`` (needs ``design.K1``),
+    ``formation_errors``, ``send_instants`` (a networked simulation only:
+    :func:`~tvof_control.plotting.communication.plot_send_instants`),
+    ``characteristic_roots`` (needs ``design.K1``),
     ``delay_study`` (see ``delay_study_mode``); for a directed or per-link delay design
     (``design.is_network``) with a K1, ``network_roots`` (:func:`plot_network_roots` at the
     delay bounds, with the roots at the ray margin) instead of the last two;
@@ -939,6 +942,14 @@ def save_all_figures(scenario: Any, design: Any, simulation: Any, out_dir: str |
             plot_tracking_errors(simulation, fig.add_subplot(), log=True,
                                  design_or_problem=problem, **kw)
         save(fig, stem)
+
+    if getattr(simulation, "communication", None) is not None:     # sampled / triggered links
+        n_agents = len(simulation.send_times)
+        fig = _agg_figure((6.4, 3.2 + 0.28 * n_agents))
+        ax_e = fig.add_subplot(2, 1, 1)
+        plot_send_instants(simulation, axes=[ax_e, fig.add_subplot(2, 1, 2, sharex=ax_e)],
+                           design_or_problem=problem)
+        save(fig, "send_instants")
 
     K1 = getattr(design, "K1", None)
     if K1 is not None and (problem.directed or not problem.uniform_delay):
