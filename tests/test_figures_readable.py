@@ -279,3 +279,38 @@ def test_one_dimensional_outputs_say_why_there_is_no_snapshot_figure():
     run.figures["files"].append("figures/snapshots.png")
     run.figures["snapshot_times"] = [0.0, 5.0]
     assert "snapshots at t = 0, 5 s" in " ".join(app_summary._figure_lines(run))
+
+
+def test_send_raster_rows_counts_and_labels_can_be_read():
+    """The event raster of a networked run (issue 26): one row per agent, the first
+    follower on top, every row's ticks exactly that agent's send times, the counts at the
+    row ends apart from each other and outside the plotting area, the row names apart."""
+    sc = tv.examples.example1()
+    comm = tv.Communication(check_period=0.02, trigger=tv.EventTrigger(c0=0.5, c1=2.0,
+                                                                        alpha=0.1),
+                            loss=0.2, seed=3)
+    sim = tv.simulate(sc.design(), 6.0, sc.x0, sc.z0, sc.zeta0, communication=comm)
+    out = tp.plot_send_instants(sim, design_or_problem=sc)
+    r = _renderer(out.figure)
+    ax_e, ax_s = out.axes[0, 0], out.axes[1, 0]
+    assert len(out["sends"]) == 7 and len(out["errors"]) == 4
+    for j, coll in enumerate(out["sends"]):
+        np.testing.assert_array_equal(np.sort(coll.get_positions()), sim.send_times[j])
+        assert coll.get_lineoffset() == 6 - j                    # follower 1 on top
+    names = [t.get_text() for t in ax_s.get_yticklabels()]
+    assert names[::-1] == ["follower1", "follower2", "follower3", "follower4", "leader5",
+                           "leader6", "leader7"]
+    counts = out["counts"]
+    assert [int(t.get_text()) for t in counts] == sim.sends.tolist()
+    area = ax_s.get_window_extent(r)
+    boxes = [t.get_window_extent(r) for t in counts]
+    for b in boxes:
+        assert b.x0 >= area.x1 - 0.5                             # right of the raster
+    for a, b in itertools.combinations(boxes, 2):
+        assert not a.overlaps(b)
+    for a, b in itertools.combinations([t.get_window_extent(r) for t in
+                                        ax_s.get_yticklabels()], 2):
+        assert not a.overlaps(b)
+    assert "event-triggered" in ax_e.get_title() and "loss p = 0.2" in ax_e.get_title()
+    with pytest.raises(tv.TVOFError, match="continuous links"):
+        tp.plot_send_instants(tv.simulate(sc.design(), 1.0, sc.x0, sc.z0, sc.zeta0))
