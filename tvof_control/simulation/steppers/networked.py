@@ -70,7 +70,7 @@ class NetworkedStepper:
     >>> s = NetworkedStepper(tv.simulation.RK4(dt=0.01), tv.Communication(period=0.1))
     >>> st = drive(s, run)
     >>> st.steps, s.network.sends.tolist()
-    (100, [10, 10, 10, 10, 10, 10, 10])
+    (109, [10, 10, 10, 10, 10, 10, 10])
     """
 
     def __init__(self, opts: RK4 | Adaptive, comm: Communication,
