@@ -261,3 +261,15 @@ def test_long_horizon_matches_reference(ex1, case):
             err = np.abs(getattr(sim, name) - ref[name]).max()
             assert err <= TOL, (method, name, err)
         np.testing.assert_array_equal(sim.sends, ref["sends"])
+
+
+def test_streamed_output_equals_the_kept_run(ex1):
+    comm = CASES["triggered_quantized_lossy"]
+    kept = _run(ex1, comm, t_final=3.0, t_eval=None)
+    chunks = []
+    last = _run(ex1, comm, t_final=3.0, t_eval=None, output=lambda t, c: chunks.append(c))
+    assert len(chunks) == math.ceil(kept.t.size / 256)
+    y = np.concatenate([c.y for c in chunks])
+    assert np.array_equal(y, kept.y)
+    assert np.array_equal(np.concatenate([c.zeta for c in chunks]), kept.zeta)
+    assert np.array_equal(last.sends, kept.sends) and last.packets == kept.packets

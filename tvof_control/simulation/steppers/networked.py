@@ -47,6 +47,9 @@ from ..tableau import BLOWUP, DP5_A, DP5_C, DP5_E
 
 __all__ = ["NetworkedStepper", "integrate_networked"]
 
+#: Output samples handed to the sink at a time.
+CHUNK = 256
+
 
 class NetworkedStepper:
     """RK4 or DP5 on the piecewise-constant coupling of a networked run (a
@@ -139,6 +142,7 @@ class NetworkedStepper:
         if run.sink is not None:
             run.sink.network = self.network      # the packet logs, also for a partial result
         self.te_pos = 0
+        self._buf: list[tuple[float, np.ndarray]] = []
         self._write_upto(0.0, self.y)          # an output time at 0
         return stats
 
@@ -284,20 +288,26 @@ class NetworkedStepper:
                                   f"at t = {t:.6g}")
 
     def _write_upto(self, t: float, y: np.ndarray) -> None:
-        """Write the output time(s) equal to t (each output time is a step end)."""
+        """Buffer the sample at the output time t (each output time is a step end); the
+        buffer goes to the sink in chunks of :data:`CHUNK` samples."""
         te = self.run.t_eval
         if self.te_pos < te.size and te[self.te_pos] <= t:
-            cl = self.run.cl
-            tt = np.array([t])
-            self.run.write(tt, y[:self.nx].reshape(1, -1).copy(),
-                           y[self.nx:].reshape(1, cl.N, cl.q).copy())
+            self._buf.append((t, y.copy()))
             self.te_pos += 1
+            if len(self._buf) >= CHUNK:
+                self.flush()
 
     def flush(self) -> None:
-        pass
+        if not self._buf:
+            return
+        cl = self.run.cl
+        t = np.array([b[0] for b in self._buf])
+        Y = np.stack([b[1] for b in self._buf])
+        self._buf = []
+        self.run.write(t, Y[:, :self.nx], Y[:, self.nx:].reshape(t.size, cl.N, cl.q))
 
     def finish(self) -> None:
-        pass
+        self.flush()
 
 
 def integrate_networked(cl: Any, t_final: float, x0: list[np.ndarray], z0: np.ndarray,
