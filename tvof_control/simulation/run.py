@@ -619,7 +619,7 @@ def simulate(design: Any, t_final: float, x0: Any, z0: Any, zeta0: Any = None, *
         than this (default :data:`MAX_MEMORY`, 2 GiB); also the packet logs of a
         networked run.
     communication : Communication, optional
-        Networked links (:class:`~tvof_control.Communication`: sampled or
+        Networked links (:class:`~tvof_control.simulation.communication.Communication`: sampled or
         event-triggered sending, packet loss, quantization; the model is in
         :mod:`tvof_control.simulation.communication`). Default None: every link carries
         every value continuously with its delay (the paper's case). A networked run is

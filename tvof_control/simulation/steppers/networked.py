@@ -1,9 +1,10 @@
 r"""The stepper of networked runs (sampled, lossy, event-triggered, quantized links).
 
-With a :class:`~tvof_control.Communication` model the observers read no delayed
-continuous values: between two events (:mod:`tvof_control.simulation.network_links`)
-the coupling held by every follower is a constant vector ``c`` (N, q), and the whole
-closed loop is the ordinary differential equation
+With a :class:`~tvof_control.simulation.communication.Communication` model the
+observers read no delayed continuous values: between two events
+(:mod:`tvof_control.simulation.network_links`) the coupling held by every follower
+is a constant vector ``c`` (N, q), and the whole closed loop is the ordinary
+differential equation
 
 .. math::
 
