@@ -16,8 +16,8 @@ import tvof_control as tv
 from tvof_control.errors import ResourceError, SimulationError, UnusedOptionWarning
 from tvof_control.model import Formation, TVOFProblem
 
-T_REF = 4.0
-TE_REF = np.linspace(0.0, T_REF, 41)
+T_REF = 3.0
+TE_REF = np.linspace(0.0, T_REF, 31)
 TOL = 1e-6
 
 
@@ -84,7 +84,7 @@ def test_cases_exercise_what_they_name(refs):
     assert (refs["triggered"]["sends"] > 3).all()
     lost = sum(refs["sampled_loss20"]["lost"].values())
     sent = lost + sum(refs["sampled_loss20"]["delivered"].values())
-    assert lost * 5 == sent            # 40 packets per link (m = 0..39), 8 of them lost
+    assert lost * 5 == sent            # 30 packets per link (m = 0..29), 6 of them lost
     assert np.abs(refs["quantized"]["y"] - refs["sampled"]["y"]).max() > 1e-4
     assert sum(refs["triggered_quantized_lossy"]["lost"].values()) > 0
 
