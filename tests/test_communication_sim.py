@@ -14,7 +14,7 @@ from communication_reference import bernoulli_lost, reference_run
 
 import tvof_control as tv
 from tvof_control.errors import ResourceError, SimulationError, UnusedOptionWarning
-from tvof_control.model import Formation, TVOFProblem
+from tvof_control.model import Formation, SwitchingSignal, TVOFProblem
 
 T_REF = 3.0
 TE_REF = np.linspace(0.0, T_REF, 31)
@@ -104,6 +104,27 @@ def test_per_link_delays_directed_against_reference():
             assert np.abs(getattr(sim, name) - ref[name]).max() <= TOL, (method, name)
         np.testing.assert_array_equal(sim.sends, ref["sends"])
         np.testing.assert_array_equal(sim.packets.lost, [ref["lost"][k] for k in ref["links"]])
+
+
+@pytest.mark.parametrize("case", ["sampled_loss20", "triggered_quantized_lossy"])
+def test_switching_every_0_7_s_against_reference(ex1, case):
+    """Example 1's three topologies cycled every 0.7 s (four switches in 3 s; the links
+    and weights change between packets): both methods <= 1e-6, equal send counts."""
+    sc, d = ex1
+    pb = d.problem
+    sw = SwitchingSignal.periodic(pb.switching.topologies, dwell=0.7, t_final=3.0)
+    dd = dataclasses.replace(d, problem=TVOFProblem(pb.followers, pb.leaders, sw, pb.delay,
+                                                    pb.formation))
+    assert len(sw.intervals(3.0)) == 5
+    ref = reference_run(dd, CASES[case], sc.x0, sc.z0, sc.zeta0, 3.0, TE_REF)
+    for method in ("rk4", "adaptive"):
+        sim = tv.simulate(dd, 3.0, sc.x0, sc.z0, sc.zeta0, t_eval=TE_REF, method=method,
+                          communication=CASES[case])
+        for name in ("y", "zeta", "z"):
+            err = np.abs(getattr(sim, name) - ref[name]).max()
+            assert err <= TOL, (method, name, err)
+        np.testing.assert_array_equal(sim.sends, ref["sends"])
+        assert np.array_equal(sim.topology[[6, 8, 15]], [0, 1, 2])
 
 
 def test_without_communication_bit_identical(ex1):
