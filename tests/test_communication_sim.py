@@ -294,3 +294,17 @@ def test_streamed_output_equals_the_kept_run(ex1):
     assert np.array_equal(y, kept.y)
     assert np.array_equal(np.concatenate([c.zeta for c in chunks]), kept.zeta)
     assert np.array_equal(last.sends, kept.sends) and last.packets == kept.packets
+
+
+def test_sparse_and_dense_assembly_agree(ex1):
+    """Above 200 states the stepper keeps A sparse and steps stage by stage; below, one
+    affine map per RK4 step. Forced sparse on Example 1: the same run to rounding."""
+    sc, d = ex1
+    comm = CASES["triggered_quantized_lossy"]
+    cl = tv.simulation.closed_loop(d)
+    cl.sparse = True
+    for method in ("rk4", "adaptive"):
+        a = tv.simulate(d, 2.0, sc.x0, sc.z0, sc.zeta0, method=method, communication=comm)
+        b = tv.simulate(cl, 2.0, sc.x0, sc.z0, sc.zeta0, method=method, communication=comm)
+        assert np.abs(a.y - b.y).max() <= 1e-10 * np.abs(a.y).max()
+        assert np.array_equal(a.sends, b.sends)

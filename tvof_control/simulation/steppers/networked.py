@@ -42,7 +42,14 @@ from ...model.agents import agent_label
 from ..communication import Communication
 from ..dp5 import local_tolerance
 from ..driver import Run, drive
-from ..integrators import RK4, Adaptive, SolverStats, default_step, nonfinite_formation
+from ..integrators import (
+    RK4,
+    Adaptive,
+    SolverStats,
+    _rk4_polys,
+    default_step,
+    nonfinite_formation,
+)
 from ..network_links import PacketNetwork
 from ..tableau import BLOWUP, DP5_A, DP5_C, DP5_E
 
@@ -143,6 +150,7 @@ class NetworkedStepper:
         if run.sink is not None:
             run.sink.network = self.network      # the packet logs, also for a partial result
         self.te_pos = 0
+        self._poly_cache: dict[float, tuple[np.ndarray, ...]] = {}
         self._buf: list[tuple[float, np.ndarray]] = []
         self._write_upto(0.0, self.y)          # an output time at 0
         return stats
@@ -211,6 +219,16 @@ class NetworkedStepper:
         pts[2 * n] = t1
         g = self._forcing(pts) + bc
         y, A = self.y, self.A
+        if not self.run.cl.sparse:               # one step = one affine map (small loops)
+            P, R1T, R2T = self._polys(h)
+            G = (h / 6) * (g[0:2 * n:2] @ R1T + g[1:2 * n:2] @ R2T + g[2:2 * n + 1:2])
+            for k in range(n):
+                y = P @ y + G[k]
+            self.y = y
+            self.stats.steps += n
+            self.stats.rhs_evaluations += 4 * n
+            self._count(n)
+            return
         for k in range(n):
             g0, gm, g1 = g[2 * k], g[2 * k + 1], g[2 * k + 2]
             k1 = A @ y + g0
@@ -222,6 +240,18 @@ class NetworkedStepper:
         self.stats.steps += n
         self.stats.rhs_evaluations += 4 * n
         self._count(n)
+
+    def _polys(self, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """RK4 of ``y' = A y + g(t)`` as ``y+ = P y + h/6 (R1 g0 + R2 g_mid + g1)`` for
+        step h (:func:`~tvof_control.simulation.integrators._rk4_polys`), cached."""
+        got = self._poly_cache.get(h)
+        if got is None:
+            P, R1, R2 = _rk4_polys(h * self.A)
+            got = (P, np.ascontiguousarray(R1.T), np.ascontiguousarray(R2.T))
+            if len(self._poly_cache) > 64:
+                self._poly_cache.clear()
+            self._poly_cache[h] = got
+        return got
 
     def _dp5(self, t0: float, t1: float, bc: np.ndarray) -> None:
         y, A, st = self.y, self.A, self.stats
