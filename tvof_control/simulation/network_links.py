@@ -87,7 +87,8 @@ def network_memory(cl: ClosedLoop, comm: Communication, t_final: float,
     """Refuse (ResourceError) a networked run whose packet logs exceed the memory budget.
 
     The estimate: the send times of every agent at every sending instant
-    (``(N + M) (t_final / T + 1)`` floats) and the packets in flight
+    (``(N + M) (t_final / T + 1)`` floats, 32 bytes each in the run's lists and 8 in the
+    result's arrays) and the packets in flight
     (``links (sigma / T + 2)`` packets of ``2 q + 2`` floats plus ~200 bytes of Python
     overhead each). Returns the estimate in bytes.
 
@@ -107,7 +108,7 @@ def network_memory(cl: ClosedLoop, comm: Communication, t_final: float,
     n_send = t_final / comm.interval + 1.0
     sigma = max(float(d.bound) for d, _, _ in cl.delay_groups)
     flight = recv.size * (sigma / comm.interval + 2.0) * (8.0 * (2 * cl.q + 2) + 200.0)
-    est = 8.0 * (cl.N + cl.M) * n_send + flight + 8.0 * recv.size * (2 * cl.q + 4)
+    est = 40.0 * (cl.N + cl.M) * n_send + flight + 8.0 * recv.size * (2 * cl.q + 4)
     check_memory(est, "keeping the packet logs of this networked simulation",
                  {"agents": cl.N + cl.M, "links": int(recv.size),
                   "sending instants": int(math.ceil(n_send)),
