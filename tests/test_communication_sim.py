@@ -298,9 +298,10 @@ def test_streamed_output_equals_the_kept_run(ex1):
 
 def test_sparse_and_dense_assembly_agree(ex1):
     """Above 200 states the stepper keeps A sparse and steps stage by stage; below, one
-    affine map per RK4 step. Forced sparse on Example 1: the same run to rounding."""
+    affine map per RK4 step (runs of >= 8 equal steps). Forced sparse on Example 1, with
+    sampling slow enough for the affine maps to be used: the same run to rounding."""
     sc, d = ex1
-    comm = CASES["triggered_quantized_lossy"]
+    comm = tv.Communication(period=0.25, loss=0.2, seed=1, quantization=0.01)
     cl = tv.simulation.closed_loop(d)
     cl.sparse = True
     for method in ("rk4", "adaptive"):

@@ -222,15 +222,18 @@ class PacketNetwork:
 
     def _send_all(self, t: float, zeta: np.ndarray, z: np.ndarray, first: bool) -> None:
         N, comm = self.cl.N, self.comm
-        for j in range(N + self.cl.M):
-            v = zeta[j] if j < N else z[j - N]
-            if not first and not comm.sends(t, v, self.last[j]):
-                continue
+        V = np.concatenate([zeta, z])                           # (N + M, q) values now
+        who = np.ones(N + self.cl.M, dtype=bool)
+        if not first and comm.trigger is not None:              # one threshold per check
+            d = V - self.last
+            who = np.sqrt(np.einsum("jq,jq->j", d, d)) >= comm.trigger.threshold(t)
+        for j in np.flatnonzero(who).tolist():
+            v = V[j]
             m = int(self.sends[j])
             self.sends[j] += 1
             self.times[j].append(t)
             self.last[j] = v
-            qv = np.asarray(comm.quantize(np.array(v, dtype=float)), dtype=float)
+            qv = np.asarray(comm.quantize(v), dtype=float)
             for e in self.out_links[j].tolist():
                 i = int(self.recv[e])
                 if comm.is_lost(i, j, m):

@@ -57,6 +57,9 @@ __all__ = ["NetworkedStepper", "integrate_networked"]
 
 #: Output samples handed to the sink at a time.
 CHUNK = 256
+#: From this many equal RK4 steps on (small dense loops) a step is one affine map; the
+#: map costs four matrix products to form, so shorter runs of steps use the stages.
+POLY_STEPS = 8
 
 
 class NetworkedStepper:
@@ -196,10 +199,11 @@ class NetworkedStepper:
         stop = int(np.searchsorted(te, b, side="left"))
         ends = [float(v) for v in te[self.te_pos:stop] if v > a] + [b]
         t0 = a
+        plan = self._rk4_plan(a, ends, bc) if self.rk4 else None
         for t1 in ends:
             if t1 > t0:
-                if self.rk4:
-                    self._rk4(t0, t1, bc)
+                if plan is not None:
+                    self._rk4(*plan.pop(0))
                 else:
                     self._dp5(t0, t1, bc)
             self._check(t1)
@@ -209,17 +213,38 @@ class NetworkedStepper:
         self.network.at_event(b, self.y[self.nx:].reshape(self.run.cl.N, self.run.cl.q))
         return float(b - a)
 
-    def _rk4(self, t0: float, t1: float, bc: np.ndarray) -> None:
-        n = max(1, math.ceil((t1 - t0) / self.dt - 1e-9))
-        h = (t1 - t0) / n
-        ts = t0 + h * np.arange(n)
-        pts = np.empty(2 * n + 1)
-        pts[0:2 * n:2] = ts
-        pts[1:2 * n:2] = ts + h / 2
-        pts[2 * n] = t1
-        g = self._forcing(pts) + bc
+    def _rk4_plan(self, a: float, ends: list[float], bc: np.ndarray
+                  ) -> list[tuple[int, float, np.ndarray]]:
+        """Per sub-interval of a piece (between its start, the output times in it and its
+        end): equal steps ``h <= dt`` and the forcing at their stage times, evaluated for
+        the whole piece at once."""
+        spans, pts = [], []
+        t0 = a
+        for t1 in ends:
+            if t1 > t0:
+                n = max(1, math.ceil((t1 - t0) / self.dt - 1e-9))
+                h = (t1 - t0) / n
+                p = np.empty(2 * n + 1)
+                ts = t0 + h * np.arange(n)
+                p[0:2 * n:2] = ts
+                p[1:2 * n:2] = ts + h / 2
+                p[2 * n] = t1
+                spans.append((n, h))
+                pts.append(p)
+            t0 = t1
+        if not spans:
+            return []
+        g = self._forcing(np.concatenate(pts)) + bc
+        out, k = [], 0
+        for (n, h) in spans:
+            out.append((n, h, g[k:k + 2 * n + 1]))
+            k += 2 * n + 1
+        return out
+
+    def _rk4(self, n: int, h: float, g: np.ndarray) -> None:
+        """n RK4 steps of length h; ``g`` the forcing at the 2 n + 1 stage times."""
         y, A = self.y, self.A
-        if not self.run.cl.sparse:               # one step = one affine map (small loops)
+        if n >= POLY_STEPS and not self.run.cl.sparse:   # one affine map per step
             P, R1T, R2T = self._polys(h)
             G = (h / 6) * (g[0:2 * n:2] @ R1T + g[1:2 * n:2] @ R2T + g[2:2 * n + 1:2])
             for k in range(n):
