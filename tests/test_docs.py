@@ -32,7 +32,8 @@ import tvof_docs  # noqa: E402
 PAGES = ["index", "getting_started", "examples", "notebooks", "teaching", "scenario_files",
          "cli",
          "benchmarks", "api", "theory/model", "theory/algorithm", "theory/observer",
-         "theory/lmi", "theory/generalized", "theory/numerics", "theory/typos"]
+         "theory/lmi", "theory/generalized", "theory/numerics", "theory/communication",
+         "theory/typos"]
 
 
 def _build(out: Path, execution: str) -> Path:

@@ -22,6 +22,7 @@ NAMES = [
     "06_design_study.ipynb",
     "07_directed_and_output_feedback.ipynb",
     "08_exercises.ipynb",
+    "09_communication.ipynb",
 ]
 
 

@@ -36,7 +36,7 @@ def test_notebooks_extra_and_the_install_line():
 
 
 def test_every_notebook_is_listed():
-    assert len(NOTEBOOKS) == 8
+    assert len(NOTEBOOKS) == 9
     docs = (ROOT / "docs" / "notebooks.md").read_text(encoding="utf-8")
     rows = [ln for ln in docs.splitlines() if ln.startswith("| *")]
     titles = [_cells(p, "markdown")[0].splitlines()[0].lstrip("# ").strip() for p in NOTEBOOKS]
