@@ -14,9 +14,10 @@ from communication_reference import bernoulli_lost, reference_run
 
 import tvof_control as tv
 from tvof_control.errors import ResourceError, SimulationError, UnusedOptionWarning
+from tvof_control.model import Formation, TVOFProblem
 
-T_REF = 4.0
-TE_REF = np.linspace(0.0, T_REF, 41)
+T_REF = 3.0
+TE_REF = np.linspace(0.0, T_REF, 31)
 TOL = 1e-6
 
 
@@ -83,7 +84,7 @@ def test_cases_exercise_what_they_name(refs):
     assert (refs["triggered"]["sends"] > 3).all()
     lost = sum(refs["sampled_loss20"]["lost"].values())
     sent = lost + sum(refs["sampled_loss20"]["delivered"].values())
-    assert lost * 5 == sent            # 40 packets per link (m = 0..39), 8 of them lost
+    assert lost * 5 == sent            # 30 packets per link (m = 0..29), 6 of them lost
     assert np.abs(refs["quantized"]["y"] - refs["sampled"]["y"]).max() > 1e-4
     assert sum(refs["triggered_quantized_lossy"]["lost"].values()) > 0
 
@@ -179,9 +180,26 @@ def test_bad_inputs_refused(ex1):
     with pytest.raises(SimulationError, match="communication must be a tvof_control"
                                               ".Communication.*got dict"):
         tv.simulate(d, 1.0, sc.x0, sc.z0, sc.zeta0, communication={"period": 0.1})
-    with pytest.raises(ResourceError, match="packet logs.*sending instants"):
+    with pytest.raises(ResourceError, match="keeping the packet logs.*sending instants"):
         tv.simulate(d, 1.0, sc.x0, sc.z0, sc.zeta0, max_memory=1e6,
                     communication=tv.Communication(period=1e-7))
+    with pytest.raises(SimulationError, match=r"at least 2e\+06 integration steps.*"
+                                              r"max_steps = 1e\+06"):
+        tv.simulate(d, 10.0, sc.x0, sc.z0, sc.zeta0, max_steps=1e6,
+                    communication=tv.Communication(period=1e-5))
+    pb = d.problem
+
+    def bad_h(t):                                   # follower 2's first entry: NaN after 0.3 s
+        out = np.asarray(pb.formation.h(t), dtype=float).copy()
+        out[..., 1, 0] = np.where(np.asarray(t) > 0.3, np.nan, out[..., 1, 0])
+        return out
+
+    problem = TVOFProblem(pb.followers, pb.leaders, pb.switching, pb.delay,
+                          Formation(bad_h, pb.formation.hdot))
+    dd = dataclasses.replace(d, problem=problem)
+    with pytest.raises(SimulationError, match=r"formation h\(t\) of follower 2 is NaN at "
+                                              r"t = 0\.3"):
+        tv.simulate(dd, 1.0, sc.x0, sc.z0, sc.zeta0, communication=tv.Communication(period=0.1))
     with pytest.warns(UnusedOptionWarning, match="prehistory is not used"):
         tv.simulate(d, 0.2, sc.x0, sc.z0, sc.zeta0, communication=tv.Communication(period=0.1),
                     prehistory=lambda t: (np.asarray(sc.zeta0), np.asarray(sc.z0)))
@@ -208,3 +226,50 @@ def test_save_load_and_xarray_keep_the_packet_logs(ex1, tmp_path):
         lossy = _run(ex1, CASES["sampled_loss20"], t_final=0.5, t_eval=None)
     with pytest.raises(SimulationError, match="callable loss cannot be written"):
         lossy.save(tmp_path / "callable")
+
+
+def test_output_feedback_per_link_delays_converge_at_first_order():
+    """The directed example: per-link delays, output feedback on followers 1 and 3 (their
+    local observers stay local, only zeta is networked). max |sampled - continuous| in y,
+    zeta and xhat over 3 s: measured ratios 2.041 (T = 0.04 -> 0.02), 2.026 (0.02 -> 0.01)."""
+    sc = tv.examples.directed_example()
+    d = sc.design()
+    assert any(g is not None for g in d.G)
+    te = np.linspace(0.0, 3.0, 31)
+    cont = tv.simulate(d, 3.0, sc.x0, sc.z0, sc.zeta0, t_eval=te)
+    errs = []
+    for T in (0.04, 0.02, 0.01):
+        s = tv.simulate(d, 3.0, sc.x0, sc.z0, sc.zeta0, t_eval=te,
+                        communication=tv.Communication(period=T))
+        errs.append(max(np.abs(s.y - cont.y).max(), np.abs(s.zeta - cont.zeta).max(),
+                        max(np.abs(a - b).max() for a, b in zip(s.xhat, cont.xhat,
+                                                                 strict=True))))
+    ratios = [errs[0] / errs[1], errs[1] / errs[2]]
+    assert all(1.9 <= r <= 2.1 for r in ratios), (errs, ratios)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["sampled_loss20", "triggered_quantized_lossy"])
+def test_long_horizon_matches_reference(ex1, case):
+    """20 s (the trigger threshold has decayed to c0 + 2 e^-2): both methods <= 1e-6."""
+    sc, d = ex1
+    te = np.linspace(0.0, 20.0, 201)
+    ref = reference_run(d, CASES[case], sc.x0, sc.z0, sc.zeta0, 20.0, te)
+    for method in ("rk4", "adaptive"):
+        sim = _run(ex1, CASES[case], t_final=20.0, t_eval=te, method=method)
+        for name in ("y", "zeta", "z"):
+            err = np.abs(getattr(sim, name) - ref[name]).max()
+            assert err <= TOL, (method, name, err)
+        np.testing.assert_array_equal(sim.sends, ref["sends"])
+
+
+def test_streamed_output_equals_the_kept_run(ex1):
+    comm = CASES["triggered_quantized_lossy"]
+    kept = _run(ex1, comm, t_final=3.0, t_eval=None)
+    chunks = []
+    last = _run(ex1, comm, t_final=3.0, t_eval=None, output=lambda t, c: chunks.append(c))
+    assert len(chunks) == math.ceil(kept.t.size / 256)
+    y = np.concatenate([c.y for c in chunks])
+    assert np.array_equal(y, kept.y)
+    assert np.array_equal(np.concatenate([c.zeta for c in chunks]), kept.zeta)
+    assert np.array_equal(last.sends, kept.sends) and last.packets == kept.packets

@@ -1,9 +1,10 @@
 r"""The stepper of networked runs (sampled, lossy, event-triggered, quantized links).
 
-With a :class:`~tvof_control.Communication` model the observers read no delayed
-continuous values: between two events (:mod:`..network_links`) the coupling held by
-every follower is a constant vector ``c`` (N, q), and the whole closed loop is the
-ordinary differential equation
+With a :class:`~tvof_control.simulation.communication.Communication` model the
+observers read no delayed continuous values: between two events
+(:mod:`tvof_control.simulation.network_links`) the coupling held by every follower
+is a constant vector ``c`` (N, q), and the whole closed loop is the ordinary
+differential equation
 
 .. math::
 
@@ -41,11 +42,14 @@ from ...model.agents import agent_label
 from ..communication import Communication
 from ..dp5 import local_tolerance
 from ..driver import Run, drive
-from ..integrators import RK4, Adaptive, SolverStats, default_step
+from ..integrators import RK4, Adaptive, SolverStats, default_step, nonfinite_formation
 from ..network_links import PacketNetwork
 from ..tableau import BLOWUP, DP5_A, DP5_C, DP5_E
 
 __all__ = ["NetworkedStepper", "integrate_networked"]
+
+#: Output samples handed to the sink at a time.
+CHUNK = 256
 
 
 class NetworkedStepper:
@@ -139,6 +143,7 @@ class NetworkedStepper:
         if run.sink is not None:
             run.sink.network = self.network      # the packet logs, also for a partial result
         self.te_pos = 0
+        self._buf: list[tuple[float, np.ndarray]] = []
         self._write_upto(0.0, self.y)          # an output time at 0
         return stats
 
@@ -169,8 +174,8 @@ class NetworkedStepper:
         g = (self.Fh @ h.T + self.Fhd @ hd.T).T
         if not np.all(np.isfinite(g)):
             k = int(np.argmax(~np.isfinite(g).all(axis=1)))
-            raise SimulationError(f"the formation h(t) or h'(t) is NaN/inf at t = "
-                                  f"{float(t[k]):.6g} (found while simulating)")
+            raise nonfinite_formation(fm, float(t[k]), h[k].reshape(N, q),
+                                      hd[k].reshape(N, q), "while simulating")
         return g
 
     def _f(self, y: np.ndarray, g: np.ndarray) -> np.ndarray:
@@ -284,20 +289,26 @@ class NetworkedStepper:
                                   f"at t = {t:.6g}")
 
     def _write_upto(self, t: float, y: np.ndarray) -> None:
-        """Write the output time(s) equal to t (each output time is a step end)."""
+        """Buffer the sample at the output time t (each output time is a step end); the
+        buffer goes to the sink in chunks of :data:`CHUNK` samples."""
         te = self.run.t_eval
         if self.te_pos < te.size and te[self.te_pos] <= t:
-            cl = self.run.cl
-            tt = np.array([t])
-            self.run.write(tt, y[:self.nx].reshape(1, -1).copy(),
-                           y[self.nx:].reshape(1, cl.N, cl.q).copy())
+            self._buf.append((t, y.copy()))
             self.te_pos += 1
+            if len(self._buf) >= CHUNK:
+                self.flush()
 
     def flush(self) -> None:
-        pass
+        if not self._buf:
+            return
+        cl = self.run.cl
+        t = np.array([b[0] for b in self._buf])
+        Y = np.stack([b[1] for b in self._buf])
+        self._buf = []
+        self.run.write(t, Y[:, :self.nx], Y[:, self.nx:].reshape(t.size, cl.N, cl.q))
 
     def finish(self) -> None:
-        pass
+        self.flush()
 
 
 def integrate_networked(cl: Any, t_final: float, x0: list[np.ndarray], z0: np.ndarray,
@@ -305,8 +316,9 @@ def integrate_networked(cl: Any, t_final: float, x0: list[np.ndarray], z0: np.nd
                         prehistory: Any = (None, None), progress: Any = None, sink: Any = None,
                         *, comm: Communication, max_steps: float | None = None
                         ) -> SolverStats:
-    """Integrate a networked run (the signature of :func:`~.integrate` plus ``comm``); the
-    packet bookkeeping is left on ``sink.network`` (also when the run fails).
+    """Integrate a networked run (the signature of
+    :func:`~tvof_control.simulation.steppers.integrate` plus ``comm``); the packet
+    bookkeeping is left on ``sink.network`` (also when the run fails).
 
     Examples
     --------
