@@ -206,3 +206,28 @@ def test_network_metrics_refuse_continuous_links_and_loss_seed_needs_a_loss():
                      random={"loss_seed": True})({}, 0)
     with pytest.raises(StudyError, match="random.loss_seed: expected true or false"):
         ScenarioFile("example1", random={"loss_seed": 1})
+
+
+def test_cli_study_over_communication_keys(tmp_path):
+    """The bundled study's keys from the command line, reduced to 2 x 2 points of 2 s:
+    the store, the summary and the charts over dotted communication keys."""
+    import pandas as pd
+
+    bundled = data_path("study_network_example1").read_text(encoding="utf-8")
+    small = (bundled.replace('"communication.loss" = [0.0, 0.25, 0.5, 0.75]',
+                             '"communication.loss" = [0.0, 0.5]')
+             .replace('"communication.trigger.c0" = [0.0, 1.0, 2.0, 3.0]',
+                      '"communication.trigger.c0" = [0.0, 2.0]')
+             .replace("seeds = 3", "seeds = 1").replace("t_final = 30.0", "t_final = 2.0"))
+    assert small.count("[0.0, 0.5]") == 1 and "t_final = 2.0" in small
+    f = tmp_path / "small.toml"
+    f.write_text(small)
+    out = tmp_path / "out"
+    assert main(["study", str(f), "--out", str(out), "--quiet"]) == 0
+    table = pd.read_csv(out / "summary.csv")
+    assert len(table) == 4 and set(table.status) == {"ok"}
+    assert (table.loc[table["communication.loss"] == 0.0, "loss_fraction"] == 0).all()
+    assert (table.loc[table["communication.loss"] == 0.5, "loss_fraction"] > 0.2).all()
+    names = {p.name for p in (out / "figures").glob("*.png")}
+    assert any(n.startswith("stability_tracking_error_final") for n in names)
+    assert any(n.startswith("study_sends_per_second") for n in names)
