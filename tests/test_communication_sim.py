@@ -219,8 +219,11 @@ def test_bad_inputs_refused(ex1):
                           Formation(bad_h, pb.formation.hdot))
     dd = dataclasses.replace(d, problem=problem)
     with pytest.raises(SimulationError, match=r"formation h\(t\) of follower 2 is NaN at "
-                                              r"t = 0\.3"):
+                                              r"t = 0\.3") as info:
         tv.simulate(dd, 1.0, sc.x0, sc.z0, sc.zeta0, communication=tv.Communication(period=0.1))
+    part = info.value.partial                       # the samples and packets before 0.3 s
+    assert part.stats["partial"] and part.t[-1] <= 0.3
+    assert part.sends.tolist() == [3] * 7 and part.communication.period == 0.1
     with pytest.warns(UnusedOptionWarning, match="prehistory is not used"):
         tv.simulate(d, 0.2, sc.x0, sc.z0, sc.zeta0, communication=tv.Communication(period=0.1),
                     prehistory=lambda t: (np.asarray(sc.zeta0), np.asarray(sc.z0)))
