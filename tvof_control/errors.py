@@ -25,6 +25,7 @@ __all__ = [
     "InformedFollowerError",
     "LeaderWeightError",
     "SwitchingError",
+    "CommunicationError",
     "DelayError",
     "FormationError",
     "RegulatorError",
@@ -181,6 +182,11 @@ class PlotError(TVOFError, ValueError):
     """An argument of a figure function is invalid (a kind, an agent, axes, a time range,
     a result object of the wrong type); the message names the argument and what is
     accepted."""
+
+class CommunicationError(TVOFError, ValueError):
+    """A communication model (:class:`tvof_control.Communication`) is malformed: no or
+    two sending rules, a non-positive period, a loss probability outside [0, 1), a bad
+    seed, trigger or quantization step; the message names the field."""
 
 
 class TVOFWarning(UserWarning):

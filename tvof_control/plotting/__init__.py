@@ -11,14 +11,16 @@ and draws in one call. Figures name agents as the paper numbers them (followers
 
 Modules: :mod:`.figures` (time plots, snapshots), :mod:`.roots` and :mod:`.delays`
 (the root sets and delay studies of :mod:`tvof_control.analysis`), :mod:`.figure_set`
-(the paper's figure set: ``paper_figures``, ``save_all_figures``), :mod:`.topology`
-(graphs with links routed around the nodes), :mod:`.animation`, :mod:`.studies` (study
+(the paper's figure set: ``paper_figures``, ``save_all_figures``), :mod:`.communication`
+(the send instants of a networked simulation), :mod:`.topology` (graphs with links routed
+around the nodes), :mod:`.animation`, :mod:`.studies` (study
 results) and :mod:`._common` (the result object and helpers they share). Plotting
 computes nothing: it draws the result objects it is given.
 """
 
 from ._common import TVOFPlot
 from .animation import animate_formation, save_animation
+from .communication import plot_send_instants
 from .figure_set import FigureFiles, FigureSet, paper_figures, save_all_figures
 from .figures import (
     default_snapshot_times,
@@ -42,4 +44,5 @@ __all__ = [
     "animate_formation", "save_animation", "save_all_figures", "FigureFiles", "FigureSet",
     "paper_figures",
     "topology_layout", "PlotWarning", "plot_simulation", "PLOT_KINDS",
+    "plot_send_instants",
 ]

@@ -20,6 +20,7 @@ import numpy as np
 from ..errors import PlotDeprecationWarning, PlotError
 from ._common import _Context, _problem_of
 from .animation import animate_formation, save_animation
+from .communication import plot_send_instants
 from .delays import DELAY_STUDY_SIZE, plot_delay_study
 from .figures import (
     _formation_equals_tracking,
@@ -174,6 +175,14 @@ def _simulation_figures(problem: Any, simulation: Any, snapshot_times: Any,
                                  design_or_problem=problem, **kw)
         yield stem, fig
 
+    if getattr(simulation, "communication", None) is not None:     # sampled / triggered links
+        n_agents = len(simulation.send_times)
+        fig = _agg_figure((6.4, 3.2 + 0.28 * n_agents))
+        ax_e = fig.add_subplot(2, 1, 1)
+        plot_send_instants(simulation, axes=[ax_e, fig.add_subplot(2, 1, 2, sharex=ax_e)],
+                           design_or_problem=problem)
+        yield "send_instants", fig
+
 
 def _design_figures(design: Any, problem: Any, results: Any,
                     notes: dict[str, str]) -> Iterator[tuple[str, Any]]:
@@ -266,8 +275,9 @@ def save_all_figures(scenario: Any, design: Any, simulation: Any, out_dir: str |
 
     Files (each in every format of ``formats``): ``topologies``, ``switching``,
     ``snapshots`` (p >= 2; for p = 1 ``notes["snapshots"]`` says why not), ``outputs``,
-    ``observer_errors``, ``tracking_errors``, ``formation_errors``, and the design figures
-    of ``results`` (:func:`tvof_control.analysis.figure_results`):
+    ``observer_errors``, ``tracking_errors``, ``formation_errors``, ``send_instants`` (a
+    networked simulation only: :func:`~tvof_control.plotting.communication.plot_send_instants`),
+    and the design figures of ``results`` (:func:`tvof_control.analysis.figure_results`):
     ``characteristic_roots`` and ``delay_study`` for the paper's class, ``network_roots``
     (at the delay bounds, with the roots at the ray margin) for a directed or per-link
     delay design; ``formation.gif`` when ``animation=True`` (p >= 2). Figures are drawn
