@@ -116,3 +116,22 @@ def test_refusals_name_what_is_wrong():
     d = tv.design(sc.problem, K2=sc.K2, K1=sc.K1)
     with pytest.raises(ProblemClassError, match="stamps differ"):
         max_sampling_period(d)
+
+
+def test_simulated_sampled_links_agree_with_the_bracket():
+    """Example 1 on sampled links (its own time-varying delay): at the certified period the
+    observer error converges; well above the exact bound it grows."""
+    sc = tv.examples.example1()
+    d = tv.design(sc.problem, K2=sc.K2, K1=sc.K1)
+    m = max_sampling_period(d, tol=1e-3)
+
+    def error_norms(T):
+        sim = tv.simulate(d, t_final=40.0, x0=sc.x0, z0=sc.z0, zeta0=sc.zeta0,
+                          communication=tv.Communication(period=T))
+        e = np.asarray(sim.observer_error)
+        return np.linalg.norm(e.reshape(e.shape[0], -1), axis=1)
+
+    ok = error_norms(m.period)
+    assert ok[-1] < 1e-5 * ok[0]                      # measured 2.2e-6 relative
+    bad = error_norms(1.8 * m.exact_upper)
+    assert bad[-1] > 1e3 * bad[0]                     # measured 1.3e5 relative at T = 2.0
