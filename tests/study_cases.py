@@ -93,3 +93,37 @@ def interrupt_at(params, seed):
     if params["design.K2.0.0"] == params["stop"]:
         raise KeyboardInterrupt
     return tiny_build()({k: v for k, v in params.items() if k != "stop"}, seed)
+
+
+def stalling_tiny(params, seed):
+    """TINY; the point whose ``delay.tau`` equals ``params['stall']`` stalls in its build:
+    ``how = "sleep"`` blocks in ``time.sleep``, ``"spin"`` runs a Python loop, ``"swallow"``
+    spins again after catching the first stop (``except BaseException``)."""
+    tau, stall, how = params["delay.tau"], params["stall"], params["how"]
+
+    def spin():
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < 60:
+            pass
+
+    if tau == stall:
+        if how == "sleep":
+            time.sleep(60)
+        elif how == "spin":
+            spin()
+        else:
+            try:
+                spin()
+            except BaseException:  # noqa: BLE001 - what a careless build function does
+                spin()
+    return tiny_build()({"delay.tau": tau}, seed)
+
+
+def exiting_tiny(params, seed):
+    """TINY; the point whose ``delay.tau`` equals ``params['exit']`` calls ``sys.exit(3)``
+    in its build."""
+    import sys
+
+    if params["delay.tau"] == params["exit"]:
+        sys.exit(3)
+    return tiny_build()({"delay.tau": params["delay.tau"]}, seed)

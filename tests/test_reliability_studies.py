@@ -269,3 +269,158 @@ def test_cli_writes_only_into_an_empty_folder_or_its_own_output(tmp_path, capsys
     assert main(["study", str(f), "--out", str(fresh), "--quiet", "--no-figures",
                  "--resume"]) == 0
     assert not (fresh / "study.zarr.lock").exists()
+
+
+# ----------------------------------------------------------------------------- timeout, exit
+
+
+def _stall_study(how, stall=0.2, **kw):
+    return Study(cases.stalling_tiny, {"delay.tau": [0.1, 0.2, 0.3], "stall": [stall],
+                                       "how": [how]}, metrics=["delay_margin"], **kw)
+
+
+@pytest.mark.parametrize("value", [0, -1.0, float("nan"), float("inf"), "1", True, 1e9])
+def test_timeout_must_be_a_positive_number_of_seconds(build, value):
+    with pytest.raises(StudyError, match="timeout must be"):
+        small(build).run(timeout=value)
+
+
+@pytest.mark.parametrize("how", ["sleep", "spin", "swallow"])
+def test_serial_timeout_fails_the_point_and_the_study_goes_on(how):
+    import signal
+
+    before = signal.getsignal(signal.SIGALRM)
+    ref = _stall_study(how, stall=-1.0).run()          # no point stalls: the reference
+    t0 = time.perf_counter()
+    ds = _stall_study(how).run(timeout=0.5)
+    took = time.perf_counter() - t0
+    status = ds.status.values.ravel().tolist()
+    assert status == ["ok", "failed", "ok"]
+    err = ds.error.values.ravel()[1]
+    assert err.startswith("timeout: the point did not finish within timeout=0.5 s")
+    assert "stopped in build" in err
+    wall = float(ds.wall_time.values.ravel()[1])
+    # stopped at the limit (the swallowing build at the repeat, one second later)
+    assert 0.5 <= wall < (2.5 if how == "swallow" else 1.5)
+    assert took < 15
+    m, r = ds.delay_margin.values.ravel(), ref.delay_margin.values.ravel()
+    assert np.isnan(m[1]) and m[0] == r[0] and m[2] == r[2]
+    assert m[0] == pytest.approx(np.pi / (2 * 0.5), rel=1e-9)   # pi / (2 w K1), w = 1
+    assert signal.getsignal(signal.SIGALRM) is before           # the handler is restored
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)   # and no timer left
+
+
+def test_timeout_in_a_metric_names_the_metric():
+    from tvof_control.studies import study_metric
+
+    @study_metric(needs="design")
+    def spin(scenario, design, simulation):
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < 60:
+            pass
+        return 1.0
+
+    ds = Study(cases.tiny_build(), {"delay.tau": [0.1]},
+               metrics=["delay_margin", spin]).run(timeout=0.5)
+    assert ds.status.values.ravel().tolist() == ["failed"]
+    assert "stopped in metric 'spin'" in ds.error.values.ravel()[0]
+
+
+@pytest.mark.parametrize("how", ["spin", "swallow"])
+def test_timeout_in_worker_threads(how):
+    """Points in a thread (thread pools, dask workers' task threads) are stopped by an
+    exception raised in that thread."""
+    import concurrent.futures as cf
+
+    with cf.ThreadPoolExecutor(2) as ex:
+        t0 = time.perf_counter()
+        ds = _stall_study(how).run(ex, timeout=0.5)
+        took = time.perf_counter() - t0
+    assert ds.status.values.ravel().tolist() == ["ok", "failed", "ok"]
+    assert ds.error.values.ravel()[1].startswith("timeout:")
+    assert float(ds.wall_time.values.ravel()[1]) < (2.5 if how == "swallow" else 1.5)
+    assert took < 15
+
+
+def test_timeout_in_a_dask_worker():
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cl, Client(cl) as client:
+        ds = _stall_study("spin").run(client, timeout=0.5, batch_size=1)
+    assert ds.status.values.ravel().tolist() == ["ok", "failed", "ok"]
+    assert "stopped in build" in ds.error.values.ravel()[1]
+
+
+@pytest.mark.slow
+def test_timeout_in_worker_processes_of_a_cluster_the_run_starts():
+    ds = _stall_study("spin").run(2, timeout=1.0, batch_size=1)
+    assert ds.status.values.ravel().tolist() == ["ok", "failed", "ok"]
+    assert ds.error.values.ravel()[1].startswith("timeout:")
+    assert ds.attrs["cluster_start_seconds"] > 0
+
+
+def test_a_build_calling_sys_exit_fails_its_point_only():
+    study = Study(cases.exiting_tiny, {"delay.tau": [0.1, 0.2], "exit": [0.2]},
+                  metrics=["delay_margin"])
+    ds = study.run()
+    assert ds.status.values.ravel().tolist() == ["ok", "failed"]
+    err = ds.error.values.ravel()[1]
+    assert err.startswith("build: called sys.exit(3) (SystemExit)") and "study goes on" in err
+    r = study.evaluate({"delay.tau": 0.2, "exit": 0.2})
+    assert r.status == 2 and "sys.exit(3)" in r.error
+
+
+def test_a_metric_calling_sys_exit_fails_its_point_only():
+    from tvof_control.studies import study_metric
+
+    @study_metric(needs="design")
+    def bye(scenario, design, simulation):
+        import sys
+
+        sys.exit("bye")
+
+    ds = Study(cases.tiny_build(), {"delay.tau": [0.1]}, metrics=["delay_margin", bye]).run()
+    assert ds.status.values.ravel().tolist() == ["failed"]
+    assert "metric 'bye': called sys.exit('bye')" in ds.error.values.ravel()[0]
+    assert ds.delay_margin.values.ravel()[0] == pytest.approx(np.pi, rel=1e-9)  # kept
+
+
+@pytest.mark.parametrize("kind", ["ThreadPoolExecutor", "ProcessPoolExecutor"])
+def test_a_shut_down_executor_is_refused(build, tmp_path, kind):
+    import concurrent.futures as cf
+
+    ex = getattr(cf, kind)(1)
+    ex.shutdown()
+    with pytest.raises(StudyError, match=f"executor: the {kind} was shut down"):
+        small(build).run(ex, store=tmp_path / "s")
+    assert not (tmp_path / "s").exists()
+
+
+def test_an_executor_refusing_work_mid_run_is_a_study_error(build):
+    import concurrent.futures as cf
+
+    class Closing(cf.ThreadPoolExecutor):
+        def submit(self, *a, **kw):
+            self.shutdown()                     # shut down by someone else mid-submit
+            return super().submit(*a, **kw)
+
+    with Closing(1) as ex, pytest.raises(StudyError, match="refused work.*shut down"):
+        small(build).run(ex, batch_size=1)
+
+
+def test_a_closed_dask_client_is_refused(build, tmp_path):
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cl:
+        client = Client(cl)
+        client.close()
+        with pytest.raises(StudyError, match="executor: the dask Client .* is closed"):
+            small(build).run(client, store=tmp_path / "s")
+    assert not (tmp_path / "s").exists()
+
+
+def test_cluster_start_seconds_is_zero_serially(build):
+    assert small(build).run().attrs["cluster_start_seconds"] == 0.0

@@ -20,10 +20,12 @@ from typing import Any
 
 import numpy as np
 
+from ._deadline import Deadline, PointTimeout, stage_of
 from .errors import SkipPoint
 from .metrics import STAGES, Metric, PointContext
 
-__all__ = ["PointResult", "Task", "evaluate_point", "pin_blas", "run_batch", "warm_worker"]
+__all__ = ["PointResult", "Task", "evaluate_point", "evaluate_within", "pin_blas", "run_batch",
+           "warm_worker"]
 
 #: Status codes stored in a study store (0 = not computed yet).
 PENDING, OK, FAILED, SKIPPED = 0, 1, 2, 3
@@ -59,7 +61,12 @@ class PointResult:
 
 
 def _message(exc: BaseException, stage: str) -> str:
-    text = f"{stage}: {type(exc).__name__}: {exc}"
+    if isinstance(exc, SystemExit):
+        text = (f"{stage}: called sys.exit({exc.code!r}) (SystemExit); the point is recorded "
+                "as failed and the study goes on (raise an exception, or SkipPoint to skip "
+                "a point)")
+    else:
+        text = f"{stage}: {type(exc).__name__}: {exc}"
     return text if len(text) <= _MAX_MESSAGE else text[:_MAX_MESSAGE - 3] + "..."
 
 
@@ -79,14 +86,15 @@ def _as_value(v: Any, name: str) -> Any:
 
 
 def evaluate_point(task: Task, index: int, params: Mapping[str, Any], seed: int) -> PointResult:
-    """Evaluate one point; never raises (except KeyboardInterrupt / SystemExit).
+    """Evaluate one point; never raises (except KeyboardInterrupt).
 
     Stages: ``build(params, seed)`` -> ``scenario.design(**task.design)`` -> the
     metrics, cheapest stage first (design-only, then certification, then
     simulation). A failure in the build or the design fails the point with no
     values; a failure in a metric (or in the simulation it needs) fails the
-    point but keeps the values of the metrics computed without it. Warnings are
-    recorded in ``warning``, not shown.
+    point but keeps the values of the metrics computed without it. A stage that
+    calls ``sys.exit`` fails the point like an exception. Warnings are recorded in
+    ``warning``, not shown.
     """
     t0 = time.perf_counter()
     values: dict[str, Any] = {}
@@ -108,13 +116,13 @@ def evaluate_point(task: Task, index: int, params: Mapping[str, Any], seed: int)
             if not isinstance(scenario, Scenario):
                 raise TypeError(f"build must return a tvof_control.Scenario, got "
                                 f"{type(scenario).__name__}")
-        except Exception as exc:  # noqa: BLE001 - a failing point never aborts the study
+        except (Exception, SystemExit) as exc:  # noqa: BLE001 - a point never ends the study
             errors.append(_message(exc, "build"))
             scenario = None
         if scenario is not None:
             try:
                 design = scenario.design(**dict(task.design))
-            except Exception as exc:  # noqa: BLE001
+            except (Exception, SystemExit) as exc:  # noqa: BLE001
                 errors.append(_message(exc, "design"))
                 design = None
             if design is not None:
@@ -126,7 +134,7 @@ def evaluate_point(task: Task, index: int, params: Mapping[str, Any], seed: int)
                             continue
                         try:
                             values[m.name] = _as_value(m(ctx), m.name)
-                        except Exception as exc:  # noqa: BLE001
+                        except (Exception, SystemExit) as exc:  # noqa: BLE001
                             where = "simulate" if (stage == "simulation" and ctx._cache.get(
                                 "simulation", (True,))[0] is False) else f"metric {m.name!r}"
                             msg = _message(exc, where)
@@ -200,9 +208,31 @@ def _task(payload: bytes | Task, key: str) -> Task:
     return task
 
 
+def evaluate_within(task: Task, index: int, params: Mapping[str, Any], seed: int,
+                    timeout: float) -> PointResult:
+    """:func:`evaluate_point` stopped after ``timeout`` seconds (see ``_deadline``): a
+    point that takes longer is a failed point whose error names the limit and the stage
+    it was stopped in."""
+    guard = Deadline(timeout)
+    try:
+        with guard:
+            return evaluate_point(task, index, params, seed)
+    except PointTimeout as exc:
+        guard.close()
+        took = time.perf_counter() - guard.t0
+        where = stage_of(exc.__traceback__, evaluate_point.__code__)
+        return PointResult(index, FAILED, {}, error=(
+            f"timeout: the point did not finish within timeout={timeout:g} s (stopped in "
+            f"{where} after {took:.2f} s)"), wall_time=took)
+
+
 def run_batch(payload: bytes | Task, key: str,
-              points: Sequence[tuple[int, Mapping[str, Any], int]]) -> list[PointResult]:
-    """Evaluate a batch of points on a worker (BLAS pinned, the task cached by ``key``)."""
+              points: Sequence[tuple[int, Mapping[str, Any], int]],
+              timeout: float | None = None) -> list[PointResult]:
+    """Evaluate a batch of points on a worker (BLAS pinned, the task cached by ``key``),
+    each within ``timeout`` seconds when given."""
     pin_blas()
     task = _task(payload, key)
-    return [evaluate_point(task, i, p, s) for i, p, s in points]
+    if timeout is None:
+        return [evaluate_point(task, i, p, s) for i, p, s in points]
+    return [evaluate_within(task, i, p, s, timeout) for i, p, s in points]

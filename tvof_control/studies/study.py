@@ -15,11 +15,13 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
+from ._deadline import check_timeout
 from ._definition import callable_identity, canonical_json, definition_hash, jsonable
 from ._worker import (
     FAILED,
@@ -37,6 +39,7 @@ from .validation import (
     RESERVED_NAMES,
     check_build,
     check_count,
+    check_executor_open,
     check_flag,
     check_grid,
     check_options,
@@ -44,6 +47,7 @@ from .validation import (
     check_workers,
     connect_scheduler,
     count_points,
+    executor_refused,
 )
 
 __all__ = ["DEFAULT_METRICS", "Study", "open_study"]
@@ -385,7 +389,7 @@ class Study:
     # -- running -------------------------------------------------------------------------
     def run(self, executor: Any = None, *, store: Any = None, progress: bool = False,
             overwrite: bool = False, retry_failed: bool = False,
-            batch_size: int | None = None) -> Any:
+            batch_size: int | None = None, timeout: float | None = None) -> Any:
         """Evaluate every point not yet finished and return the dataset.
 
         Parameters
@@ -409,6 +413,15 @@ class Study:
         batch_size : int, optional
             Points per task (default: 1 serially; with workers, up to 8 so that
             every worker gets at least 16 tasks).
+        timeout : float, optional
+            Seconds a point may take (build, design and metrics together); a point
+            still running then is stopped and recorded as failed (``error`` starts with
+            ``timeout:`` and names the stage), and the study goes on. Enforced in every
+            executor: by ``SIGALRM`` where the point runs in a process's main thread
+            (serially, ``ProcessPoolExecutor``), by an exception raised in the point's
+            thread elsewhere (dask workers, thread pools). The stop takes effect between
+            two Python bytecodes: one long call into compiled code ends first. None: no
+            limit.
 
         Returns
         -------
@@ -417,7 +430,10 @@ class Study:
             computed), ``status`` ("ok", "failed", "skipped"), ``error``,
             ``warning`` (messages) and ``wall_time`` (s); attributes
             ``toolbox_version``, ``study_definition`` (canonical JSON),
-            ``study_hash``, ``points_computed`` and ``points_reused`` (this run).
+            ``study_hash``, ``points_computed`` and ``points_reused`` (this run),
+            ``cluster_start_seconds`` (starting and warming the workers of the cluster
+            this run started or connected to; 0 serially or on a given Client or
+            Executor, whose warm-up is included).
 
         Raises
         ------
@@ -438,6 +454,7 @@ class Study:
         from .store import StudyStore
 
         check_workers(executor)
+        timeout = check_timeout(timeout)
         overwrite = check_flag(overwrite, "overwrite")
         retry_failed = check_flag(retry_failed, "retry_failed")
         progress = check_flag(progress, "progress")
@@ -465,6 +482,7 @@ class Study:
                 shapes[name] = ()
         dims = {m.name: m.dims for m in self.metrics}
         computed = 0
+        start_seconds = 0.0
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -475,6 +493,8 @@ class Study:
         try:
             if pending:
                 with _runner(executor, self, bar) as runner:
+                    runner.timeout = timeout
+                    start_seconds = float(getattr(runner, "start_seconds", 0.0))
                     b = batch_size or (1 if runner.workers == 1 else max(
                         1, min(8, len(pending) // (16 * runner.workers))))
                     batches = [[(i, *self.point(i)) for i in pending[a:a + int(b)]]
@@ -504,6 +524,7 @@ class Study:
                       state, columns)
         ds.attrs["points_computed"] = computed
         ds.attrs["points_reused"] = n - len(pending)
+        ds.attrs["cluster_start_seconds"] = start_seconds
         return ds
 
     def _conform(self, r: PointResult, shapes: dict[str, tuple[int, ...]]) -> PointResult:
@@ -586,6 +607,7 @@ def _record(state: dict[str, Any], r: PointResult, columns: list[str]) -> None:
 
 class _Serial:
     workers = 1
+    timeout: float | None = None
 
     def __init__(self, study: Study) -> None:
         self.task = study.task()
@@ -595,7 +617,7 @@ class _Serial:
 
         with threadpool_limits(limits=1):
             for b in batches:
-                yield run_batch(self.task, self.task.key, b)
+                yield run_batch(self.task, self.task.key, b, self.timeout)
 
 
 def _failed_batch(batch: list[Any], exc: BaseException) -> list[PointResult]:
@@ -604,9 +626,12 @@ def _failed_batch(batch: list[Any], exc: BaseException) -> list[PointResult]:
 
 
 class _Dask:
+    timeout: float | None = None
+
     def __init__(self, client: Any, study: Study, own: Any = None, bar: Any = None) -> None:
         import cloudpickle
 
+        check_executor_open(client)
         self.client, self.own = client, own
         self.key = study.hash
         _phase(bar, "warming the workers (imports, compiled kernels)")
@@ -625,7 +650,8 @@ class _Dask:
         run = uuid.uuid4().hex[:8]               # keys unique per run: never a stale result
         futs = {}
         for j, b in enumerate(batches):
-            f = self.client.submit(run_batch, self.payload, self.key, b, pure=False,
+            f = self.client.submit(run_batch, self.payload, self.key, b, self.timeout,
+                                   pure=False,
                                    key=f"tvof-study-{self.key[:10]}-{run}-{j}")
             futs[f] = b
         self.futures = list(futs)
@@ -649,9 +675,12 @@ class _Dask:
 
 
 class _Futures:
+    timeout: float | None = None
+
     def __init__(self, executor: Any, study: Study) -> None:
         import cloudpickle
 
+        check_executor_open(executor)
         self.ex = executor
         self.key = study.hash
         self.payload = cloudpickle.dumps(study.task())
@@ -661,7 +690,14 @@ class _Futures:
     def run(self, batches: list[list[Any]]) -> Iterator[list[PointResult]]:
         import concurrent.futures as cf
 
-        futs = {self.ex.submit(run_batch, self.payload, self.key, b): b for b in batches}
+        futs = {}
+        for b in batches:
+            try:
+                futs[self.ex.submit(run_batch, self.payload, self.key, b, self.timeout)] = b
+            except RuntimeError as exc:         # shut down (or broken) while we submit
+                for f in futs:
+                    f.cancel()
+                raise executor_refused(self.ex, exc) from None
         self.futures = list(futs)
         for f in cf.as_completed(self.futures):
             try:
@@ -705,6 +741,7 @@ def _phase(bar: Any, text: str | None) -> None:
 def _runner(executor: Any, study: Study, bar: Any = None) -> Iterator[Any]:
     import concurrent.futures as cf
 
+    started = time.perf_counter()
     if executor is None:
         yield _Serial(study)
         return
@@ -767,6 +804,7 @@ def _runner(executor: Any, study: Study, bar: Any = None) -> Iterator[Any]:
                          f"address, a dask Client or a concurrent.futures.Executor, got "
                          f"{type(executor).__name__}")
     _phase(bar, None)
+    r.start_seconds = time.perf_counter() - started   # cluster start + warm-up
     try:
         yield r
     except BaseException:

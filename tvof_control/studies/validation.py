@@ -335,3 +335,32 @@ def check_cli_output(out: Any, resume: bool, overwrite: bool) -> None:
     if not (resume or overwrite):
         raise StudyError(f"--out {out}: holds the output of an earlier run ({', '.join(entries)}"
                          "); pass --resume to continue it or --overwrite to start over")
+
+
+def check_executor_open(executor: Any) -> None:
+    """A dask Client or a ``concurrent.futures`` executor passed as ``executor=`` must
+    still take work: a closed Client, or an executor that was shut down or is broken (a
+    worker process died), is refused with a :class:`StudyError` naming it."""
+    kind = type(executor).__name__
+    if type(executor).__module__.split(".")[0] == "distributed":
+        status = str(getattr(executor, "status", "running"))
+        if status in ("closing", "closed", "failed"):
+            raise StudyError(f"executor: the dask {kind} {getattr(executor, 'id', '')} is "
+                             f"{status}; pass an open Client, a scheduler address or a "
+                             "number of workers")
+        return
+    if getattr(executor, "_shutdown", False) or getattr(executor, "_shutdown_thread", False):
+        raise StudyError(f"executor: the {kind} was shut down and takes no more work; pass a "
+                         "running executor, a dask Client, a scheduler address or a number "
+                         "of workers")
+    broken = getattr(executor, "_broken", False)
+    if broken:
+        raise StudyError(f"executor: the {kind} is broken ({broken}) and takes no more work; "
+                         "pass a new executor")
+
+
+def executor_refused(executor: Any, exc: BaseException) -> StudyError:
+    """The :class:`StudyError` for an executor whose ``submit`` refused work."""
+    return StudyError(f"executor: the {type(executor).__name__} refused work ({exc}); it was "
+                      "probably shut down: pass a running executor, a dask Client, a scheduler "
+                      "address or a number of workers")
