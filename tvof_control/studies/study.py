@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ._cluster import start_method_config
 from ._deadline import check_timeout
 from ._definition import callable_identity, canonical_json, definition_hash, jsonable
 from ._worker import (
@@ -763,7 +764,7 @@ def _runner(executor: Any, study: Study, bar: Any = None) -> Iterator[Any]:
         n_w = int(executor)
         _phase(bar, f"starting a cluster of {n_w} worker{'s' if n_w != 1 else ''}")
         try:
-            with dask.config.set(WORKER_CONFIG):
+            with dask.config.set({**WORKER_CONFIG, **start_method_config()}):
                 cluster = LocalCluster(n_workers=int(executor), threads_per_worker=1,
                                        processes=True, dashboard_address=None,
                                        env=dict(_BLAS_ENV), silence_logs=logging.ERROR,
