@@ -6,6 +6,7 @@ a 1,000-point sweep.
     PYTHONPATH=. python benchmarks/bench_studies.py parallel   # 128 points, 2 workers vs serial
     PYTHONPATH=. python benchmarks/bench_studies.py resume     # kill -9 half-way, re-run
     PYTHONPATH=. python benchmarks/bench_studies.py sweep1000  # 1,000 points, serial and 2 workers
+    PYTHONPATH=. python benchmarks/bench_studies.py issue21 [--quick]  # every issue-21 figure
 
 Every figure is a ratio measured side by side in one run (best of k), with the load
 average printed before and after: the machine is shared.
@@ -298,7 +299,144 @@ def sweep1000() -> None:
     print(f"  ok points: {int((ref.status == 'ok').sum())}")
 
 
+# ----------------------------------------------------------------------------- issue 21
+
+def _child(mode: str, *args: object) -> None:
+    """Run ``bench_studies.py _<mode> args`` in a fresh interpreter: a cold start is only
+    cold in a process that has not started a cluster (nor its forkserver) yet."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]))
+    subprocess.run([sys.executable, str(Path(__file__).resolve()), f"_{mode}",
+                    *map(str, args)], env=env, check=True)
+
+
+def _speedups(n_cold: str, n_warm: str) -> None:
+    """Serial vs ``Study.run(2)`` starting its own cluster (first and second time in this
+    fresh process) on n_cold points, and vs a warm 2-worker cluster on n_warm points."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    from tvof_control.studies.study import WORKER_CONFIG
+
+    def study(n_points: int) -> Study:
+        n_pole = 8 if n_points >= 64 else 4
+        build, grid = variants(n_points // n_pole, n_pole, 50.0)
+        return Study(build, grid, metrics=["tracking_error_final", "settling_time"],
+                     name=f"speedup{n_points}")
+
+    big, small = study(int(n_cold)), study(int(n_warm))
+    print(f"  speed-ups: Example-1 variants, design (exact delay margin) + simulate 50 s; "
+          f"fresh process; {load()}")
+    res = {}
+    for name, st in (("cold", big), ("warm", small)):
+        w, c = time.perf_counter(), _cpu()
+        ref = st.run()
+        res[f"serial {name}"] = (time.perf_counter() - w, _cpu() - c)
+        print(f"    serial, {st.n_points} points: {res[f'serial {name}'][0]:.2f} s wall, "
+              f"{res[f'serial {name}'][1]:.2f} s CPU; {load()}")
+        if name == "cold":
+            for k in ("first", "second"):
+                w = time.perf_counter()
+                ds = st.run(2)
+                t = time.perf_counter() - w
+                assert np.array_equal(ds.tracking_error_final.values,
+                                      ref.tracking_error_final.values)
+                ts = res["serial cold"][0]
+                print(f"    Study.run(2), {k} cluster of this process, cluster start included: "
+                      f"{t:.2f} s (cluster start {ds.attrs['cluster_start_seconds']:.2f} s) -> "
+                      f"speed-up {ts / t:.2f}x (bar 1.4 on >= 20 s of serial work; serial "
+                      f"{ts:.1f} s: {'>=' if ts >= 20 else 'below'} 20 s); {load()}")
+    with dask.config.set(WORKER_CONFIG), LocalCluster(
+            n_workers=2, threads_per_worker=1, dashboard_address=None,
+            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+            silence_logs=40) as cl, Client(cl) as cli:
+        small.run(cli, batch_size=1)                  # warm: imports done, task cached
+        w = time.perf_counter()
+        ds = small.run(cli)
+        t = time.perf_counter() - w
+    ts = res["serial warm"][0]
+    print(f"    warm 2-worker cluster, {small.n_points} points: {t:.2f} s -> speed-up "
+          f"{ts / t:.2f}x (bar 1.6); {load()}")
+
+
+def _sweep(n_points: str) -> None:
+    """n points (Example-1 variants) on 2 workers, cluster start included, against n
+    simulations alone (serial, BLAS one thread)."""
+    from threadpoolctl import threadpool_limits
+
+    n = int(n_points)
+    build, grid = variants(10, n // 10, 50.0)
+    study = Study(build, grid, metrics=["tracking_error_final", "delay_margin",
+                                        "settling_time"], name=f"sweep{n}")
+    sc = tv.examples.example1()
+    d0 = sc.design()
+    tv.simulate(d0, 50.0, sc.x0, sc.z0, sc.zeta0)             # warm
+    with threadpool_limits(limits=1):
+        w = time.perf_counter()
+        for _ in range(n):
+            tv.simulate(d0, 50.0, sc.x0, sc.z0, sc.zeta0)
+        tsim = time.perf_counter() - w
+    w = time.perf_counter()
+    ds = study.run(2)
+    t = time.perf_counter() - w
+    print(f"  sweep: {n} points on 2 workers (Study.run(2), cluster start "
+          f"{ds.attrs['cluster_start_seconds']:.2f} s included): {t:.1f} s; {n} simulations "
+          f"alone (serial): {tsim:.1f} s -> ratio {t / tsim:.2f}; ok points "
+          f"{ds.attrs['n_ok']}; {load()}")
+
+
+def _setup_share(rounds: str) -> None:
+    """large_scenario(N) + design() + closed_loop against a 50 s simulation at N = 1000
+    and 10,000, in CPU seconds of this process (BLAS one thread), best of rounds."""
+    from threadpoolctl import threadpool_limits
+
+    from tvof_control.examples.large import large_scenario
+    from tvof_control.simulation import compile_kernels
+
+    compile_kernels()
+    te = np.linspace(0, 50, 101)
+    best = {N: [np.inf, np.inf] for N in (1000, 10000)}
+    with threadpool_limits(limits=1):
+        for r in range(int(rounds)):
+            for N in best:
+                c = _cpu()
+                sc = large_scenario(N)
+                d = sc.design()
+                cl = tv.closed_loop(d)
+                setup = _cpu() - c
+                if r == 0:
+                    tv.simulate(cl, 50.0, sc.x0, sc.z0, sc.zeta0, t_eval=te)   # plan, pack
+                c = _cpu()
+                tv.simulate(cl, 50.0, sc.x0, sc.z0, sc.zeta0, t_eval=te)
+                sim = _cpu() - c
+                best[N] = [min(best[N][0], setup), min(best[N][1], sim)]
+                print(f"    round {r}: N = {N}: set-up {setup:.2f} s CPU, simulate "
+                      f"{sim:.2f} s CPU; {load()}")
+                del sc, d, cl
+    (s1, w1), (s2, w2) = best[1000], best[10000]
+    print(f"  N = 10,000 (CPU, best of {rounds}): set-up {s2:.2f} s, simulate {w2:.2f} s -> "
+          f"set-up share {s2 / (s2 + w2):.3f} (bar 0.22); total / N = 1000 total "
+          f"{(s2 + w2) / (s1 + w1):.2f} (bar 12; N = 1000: {s1:.2f} + {w1:.2f} s); {load()}")
+
+
+def issue21() -> None:
+    """Every figure of issue 21 in one run; ``--quick`` (<= 3 min on a quiet machine): fewer
+    repetitions and points (the bars' sizes need the full run)."""
+    quick = "--quick" in sys.argv
+    print(f"issue21{' --quick' if quick else ''}: {load()}")
+    point(k=3 if quick else 5, rounds=1 if quick else 3)
+    _child("speedups", 64 if quick else 256, 64)
+    _child("sweep", 100 if quick else 1000)
+    print("  N = 10,000 set-up share:")
+    _child("setup_share", 1 if quick else 2)
+    print(f"issue21 done; {load()}")
+
+
 if __name__ == "__main__":
     what = sys.argv[1] if len(sys.argv) > 1 else "overhead"
-    {"point": point, "overhead": overhead, "parallel": parallel, "resume": resume,
-     "sweep1000": sweep1000}[what]()
+    if what.startswith("_"):
+        {"_speedups": _speedups, "_sweep": _sweep,
+         "_setup_share": _setup_share}[what](*sys.argv[2:])
+    else:
+        {"point": point, "overhead": overhead, "parallel": parallel, "resume": resume,
+         "sweep1000": sweep1000, "issue21": issue21}[what]()

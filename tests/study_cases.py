@@ -127,3 +127,12 @@ def exiting_tiny(params, seed):
     if params["delay.tau"] == params["exit"]:
         sys.exit(3)
     return tiny_build()({"delay.tau": params["delay.tau"]}, seed)
+
+
+def started_warm(scenario, design, simulation):
+    """A metric: 1 when this point's process holds the forkserver's warm-up module (it was
+    forked from the preloaded forkserver; a spawned worker, or this test process, imports
+    the toolbox but never that module), else 0."""
+    import sys
+
+    return float("tvof_control.studies._warm" in sys.modules)

@@ -424,3 +424,25 @@ def test_a_closed_dask_client_is_refused(build, tmp_path):
 
 def test_cluster_start_seconds_is_zero_serially(build):
     assert small(build).run().attrs["cluster_start_seconds"] == 0.0
+
+
+@pytest.mark.slow
+def test_the_workers_of_a_cluster_the_run_starts_are_forked_warm():
+    import multiprocessing
+
+    from tvof_control.studies import study_metric
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        pytest.skip("no forkserver on this platform")
+    warm = study_metric(needs="design")(cases.started_warm)
+    study = Study(cases.tiny_build(), {"delay.tau": [0.1, 0.2, 0.3, 0.4]},
+                  metrics=["delay_margin", warm])
+    first = study.run(2, batch_size=1)
+    second = study.run(2, batch_size=1)
+    for ds in (first, second):
+        assert ds.status.values.ravel().tolist() == ["ok"] * 4, ds.error.values
+        assert (ds.started_warm.values == 1.0).all()
+        assert ds.attrs["cluster_start_seconds"] > 0
+    np.testing.assert_allclose(first.delay_margin.values.ravel(),
+                               np.pi / (2 * 0.5) * np.ones(4), rtol=1e-9)
+    assert study.evaluate({"delay.tau": 0.1}).values["started_warm"] == 0.0  # not here

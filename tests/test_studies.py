@@ -414,13 +414,16 @@ def _free_port() -> int:
 
 
 def _children() -> set[int]:
-    """Child processes, without multiprocessing's resource tracker (it lives as long as we do)."""
+    """Child processes, without multiprocessing's resource tracker and the forkserver the
+    study's clusters fork their workers from (both live as long as we do; the workers
+    forked from the forkserver are its children, so they are counted)."""
     import psutil
 
     out = set()
     for p in psutil.Process().children(recursive=True):
         try:
-            if "resource_tracker" not in " ".join(p.cmdline()):
+            cmd = " ".join(p.cmdline())
+            if "resource_tracker" not in cmd and "forkserver" not in cmd:
                 out.add(p.pid)
         except psutil.Error:
             continue
