@@ -88,8 +88,11 @@ def large_scenario(n_followers: int, seed: int = 0, *, t_final: float = 50.0):
     rng = np.random.default_rng(seed)
     types = _follower_types()
     kind = rng.integers(0, len(types), size=N)
-    followers = [ct.ss(*types[k][:3], np.zeros((2, 2)), name=f"f{i}")
-                 for i, k in enumerate(kind)]
+    # one system per type, the names as plain data (TVOFProblem(follower_names=)): 10,000
+    # python-control constructions cost ~0.5 s of CPU and a full garbage collection
+    systems = [ct.ss(*t[:3], np.zeros((2, 2))) for t in types]
+    followers = [systems[k] for k in kind]
+    names = [f"f{i}" for i in range(N)]
     blk = np.array([[0.0, 1.0], [-1.0, 0.0]])
     S = np.kron(np.eye(2), blk)
     U = np.kron(np.eye(2), np.array([[1.0, 0.0]]))
@@ -141,7 +144,8 @@ def large_scenario(n_followers: int, seed: int = 0, *, t_final: float = 50.0):
     def hdot(t):
         return np.matmul(c, rot_T(np.asarray(t, dtype=float), True))
 
-    problem = TVOFProblem(followers, leaders, sw, delay, Formation(h, hdot, vectorized=True))
+    problem = TVOFProblem(followers, leaders, sw, delay, Formation(h, hdot, vectorized=True),
+                          follower_names=names)
     lam_min, lam_max = problem.lambda_range
     K1 = _K1_BASE * min(1.0, 5.236 / lam_max)
     # the same exact check design() applies: stable for every constant delay in [0, sigma]

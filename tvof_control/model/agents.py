@@ -819,8 +819,8 @@ def _meta(sys: ct.StateSpace, m: int, p: int, n: int) -> AgentMeta:
     return getattr(sys, "name", None), labels
 
 
-def check_follower(sys: Any, index: int, *,
-                   cache: dict[Any, Any] | None = None) -> tuple[FollowerData, AgentMeta]:
+def check_follower(sys: Any, index: int, *, cache: dict[Any, Any] | None = None,
+                   name: str | None = None) -> tuple[FollowerData, AgentMeta]:
     """:func:`as_follower` without the private copy: the validated read-only matrices and
     the system's name and signal labels as plain data (what a problem keeps; it builds
     its StateSpace copies from them when asked, see :func:`private_copy`).
@@ -829,6 +829,9 @@ def check_follower(sys: Any, index: int, *,
     ----------
     sys, index, cache
         As in :func:`as_follower`.
+    name : str, optional
+        The follower's name, in place of the system's own (one system can then stand
+        for many followers of a type, each with its name).
 
     Returns
     -------
@@ -850,8 +853,10 @@ def check_follower(sys: Any, index: int, *,
     >>> data.label, name, labels
     ("follower 1 ('car')", 'car', (('v',), ('pos',), ('x[0]',)))
     """
+    given = name                        # (`name` is reused by the loop below)
     sys = _as_statespace(sys, agent_label("follower", index))
-    label = _label("follower", index, sys)
+    label = (_label("follower", index, sys) if given is None
+             else agent_label("follower", index, given or None))
     _check_continuous(sys, label)
     A, B, C, D = (_real_matrix(M, f"{label}: matrix {nm}")
                   for M, nm in zip((sys.A, sys.B, sys.C, sys.D), "ABCD", strict=True))
@@ -886,7 +891,10 @@ def check_follower(sys: Any, index: int, *,
         A, B, C = _readonly(A), _readonly(B), _readonly(C)
         if cache is not None:
             cache[("arrays", *key)] = (A, B, C)
-    return FollowerData(index, label, A, B, C, observable), _meta(sys, m, C.shape[0], n)
+    meta = _meta(sys, m, C.shape[0], n)
+    if given is not None:
+        meta = (given, meta[1])
+    return FollowerData(index, label, A, B, C, observable), meta
 
 
 def private_copy(data: FollowerData, meta: AgentMeta,

@@ -16,6 +16,7 @@ from .agents import (
     FollowerData,
     LeaderData,
     ModeTest,
+    agent_label,
     as_leader,
     check_follower,
     fmt_complex,
@@ -162,6 +163,22 @@ class ProblemReport:
     __str__ = __repr__
 
 
+def _follower_names(names: Any, n: int) -> list[str | None]:
+    """``follower_names`` of :class:`TVOFProblem`: None (the systems' own names) or N strings."""
+    if names is None:
+        return [None] * n
+    if isinstance(names, (str, bytes)) or not isinstance(names, Sequence):
+        raise ShapeError(f"follower_names must be a list of {n} strings (one per follower), "
+                         f"got {type(names).__name__}")
+    if len(names) != n:
+        raise ShapeError(f"follower_names has {len(names)} names for {n} followers")
+    for i, v in enumerate(names):
+        if not isinstance(v, str):
+            raise AgentError(f"follower_names[{i}] ({agent_label('follower', i)}) must be a "
+                             f"string, got {type(v).__name__} {str(v)[:40]!r}")
+    return list(names)
+
+
 class TVOFProblem:
     """A time-varying output formation tracking problem (paper Section 2, see
     :doc:`/theory/model`; directed graphs and per-link delays: :doc:`/theory/generalized`).
@@ -183,13 +200,20 @@ class TVOFProblem:
         validated against the topologies).
     formation : Formation or callable
         h(t) of shape (N, q) (a callable is wrapped in :class:`Formation`).
+    follower_names : sequence of str, optional
+        One name per follower, in place of the systems' own names (in labels,
+        messages and the :attr:`followers` copies). With it, one StateSpace can
+        stand for every follower of a type (``[cart] * N``) and the names stay
+        plain data: a swarm of N followers of a few types needs a few systems,
+        not N.
 
     Raises
     ------
     ShapeError
         Inconsistent sizes: p differs between agents, topologies or formation of
-        another N, M or q.
+        another N, M or q; ``follower_names`` of another length than ``followers``.
     AgentError
+        A follower name that is not a string.
         A follower with rank-deficient B or an unstabilizable (A, B); leaders
         with different S or U; (U, S) not detectable.
     DelayError
@@ -234,12 +258,15 @@ class TVOFProblem:
 
     def __init__(self, followers: Sequence[ct.StateSpace], leaders: Sequence[ct.StateSpace],
                  switching: SwitchingSignal | Topology, delay: Delay | LinkDelays | float,
-                 formation: Formation | Any) -> None:
+                 formation: Formation | Any, *,
+                 follower_names: Sequence[str] | None = None) -> None:
         followers, leaders = _validate.problem_args(followers, leaders)
         if isinstance(followers, ct.StateSpace) or isinstance(leaders, ct.StateSpace):
             raise ShapeError("followers and leaders must be sequences of StateSpace objects")
+        names = _follower_names(follower_names, len(followers))
         validated: dict[Any, Any] = {}
-        pairs = [check_follower(f, i, cache=validated) for i, f in enumerate(followers)]
+        pairs = [check_follower(f, i, cache=validated, name=names[i])
+                 for i, f in enumerate(followers)]
         lpairs = [as_leader(ld, k, offset=len(followers)) for k, ld in enumerate(leaders)]
         if not pairs:
             raise ShapeError("a problem needs at least one follower")
