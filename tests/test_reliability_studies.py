@@ -446,3 +446,19 @@ def test_the_workers_of_a_cluster_the_run_starts_are_forked_warm():
     np.testing.assert_allclose(first.delay_margin.values.ravel(),
                                np.pi / (2 * 0.5) * np.ones(4), rtol=1e-9)
     assert study.evaluate({"delay.tau": 0.1}).values["started_warm"] == 0.0  # not here
+
+
+def test_cli_timeout(tmp_path, capsys):
+    from tvof_control.cli import main
+
+    (tmp_path / "tiny.toml").write_text(cases.TINY)
+    f = tmp_path / "s.toml"
+    f.write_text('name = "t"\nscenario = "tiny.toml"\nmetrics = ["delay_margin"]\n'
+                 '[grid]\n"delay.tau" = [0.1, 0.2]\n')
+    assert main(["study", str(f), "--out", str(tmp_path / "a"), "--quiet", "--no-figures",
+                 "--timeout", "0"]) == 2
+    assert "timeout must be" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists()
+    assert main(["study", str(f), "--out", str(tmp_path / "b"), "--quiet", "--no-figures",
+                 "--timeout", "30"]) == 0
+    assert (tmp_path / "b" / "summary.csv").exists()

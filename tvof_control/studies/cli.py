@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ..utils.jsonio import to_json
+from ._deadline import check_timeout
 from .errors import StudyError, StudyInterrupted
 from .validation import check_cli_output
 
@@ -65,6 +66,9 @@ def add_study_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="discard an existing DIR/study.zarr and start over")
     p.add_argument("--retry-failed", action="store_true",
                    help="with --resume: recompute the points that failed")
+    p.add_argument("--timeout", type=float, default=None, metavar="SECONDS",
+                   help="stop a point that runs longer and record it as failed (default: "
+                        "no limit)")
     p.add_argument("--no-figures", action="store_true", help="skip the charts")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no report")
     p.set_defaults(func=run_study_command)
@@ -125,6 +129,7 @@ def run_study_command(args: argparse.Namespace) -> int:
     from .files import read_study_file
 
     quiet = bool(getattr(args, "quiet", False))
+    timeout = check_timeout(getattr(args, "timeout", None))   # before anything is written
     sf = read_study_file(args.file)
     study = sf.study
     out = Path(args.out)
@@ -150,7 +155,7 @@ def run_study_command(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         ds = study.run(executor, store=store, progress=not quiet, overwrite=args.overwrite,
-                       retry_failed=args.retry_failed)
+                       retry_failed=args.retry_failed, timeout=timeout)
     except BaseException as exc:
         if made_out:                      # nothing kept: no empty output folder either
             with contextlib.suppress(OSError):
