@@ -74,7 +74,7 @@ def point(k: int = 5, rounds: int = 3) -> None:
     50 s simulation) against the simulation alone, medians of k, interleaved. "cold": the
     margin cache is cleared before every design (the margin is computed); "warm": it is
     not (a study whose points share S, K1 and the lambda range computes it once)."""
-    from tvof_control import spectral_batched
+    from tvof_control.spectral import batched as spectral_batched
 
     sc = tv.examples.example1()
     d0 = sc.design()

@@ -462,3 +462,59 @@ def test_cli_timeout(tmp_path, capsys):
     assert main(["study", str(f), "--out", str(tmp_path / "b"), "--quiet", "--no-figures",
                  "--timeout", "30"]) == 0
     assert (tmp_path / "b" / "summary.csv").exists()
+
+
+_PROBE = """
+import multiprocessing as mp, sys
+sys.path.insert(0, {d!r})
+from tvof_control.studies._cluster import _start_forkserver
+
+def nothing():
+    pass
+
+if __name__ == "__main__":
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["sigint_probe"])
+    {start}
+    p = ctx.Process(target=nothing)
+    p.start()
+    p.join()
+"""
+
+
+@pytest.mark.parametrize("start", ["_start_forkserver()", "pass"])
+def test_the_forkserver_ignores_sigint_while_it_imports(tmp_path, start):
+    """What the forkserver's preload sees of SIGINT: ignored when the study starts it (a
+    Ctrl-C during its imports would end it with a traceback), Python's handler when
+    multiprocessing starts it (the control case: the probe can tell them apart)."""
+    (tmp_path / "sigint_probe.py").write_text(
+        "import signal\n"
+        f"open({str(tmp_path / 'seen')!r}, 'w').write("
+        "str(signal.getsignal(signal.SIGINT) == signal.SIG_IGN))\n")
+    script = tmp_path / "run.py"
+    script.write_text(_PROBE.format(d=str(tmp_path), start=start))
+    subprocess.run([sys.executable, str(script)], check=True, timeout=120,
+                   env={**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path),
+                                                                      *sys.path])})
+    seen = (tmp_path / "seen").read_text()
+    assert seen == ("True" if start != "pass" else "False")
+
+
+def test_the_forkserver_imports_the_parents_copy_of_the_toolbox(tmp_path):
+    """A toolbox found through a path the parent added at run time (not in PYTHONPATH) is
+    the copy the forkserver preloads, so forked workers run the parent's code."""
+    import tvof_control
+
+    pkg_root = os.path.dirname(os.path.dirname(tvof_control.__file__))
+    (tmp_path / "where_probe.py").write_text(
+        "import sys\n"
+        f"open({str(tmp_path / 'seen')!r}, 'w').write(sys.modules['tvof_control'].__file__ "
+        "if 'tvof_control' in sys.modules else 'none')\n")
+    script = tmp_path / "run.py"
+    script.write_text(_PROBE.format(d=str(tmp_path), start="_start_forkserver()").replace(
+        '"sigint_probe"', '"tvof_control.studies._warm", "where_probe"').replace(
+        "sys.path.insert(0, ", f"sys.path.insert(0, {pkg_root!r}); sys.path.insert(0, "))
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    subprocess.run([sys.executable, str(script)], check=True, timeout=120, cwd=tmp_path,
+                   env=env)
+    assert (tmp_path / "seen").read_text() == tvof_control.__file__

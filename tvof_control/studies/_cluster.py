@@ -17,6 +17,10 @@ forked from that one (without the preload) and warm up on their own, as with ``s
 from __future__ import annotations
 
 import multiprocessing
+import os
+import signal
+import sys
+import threading
 from typing import Any
 
 __all__ = ["START_METHOD_KEY", "WARM_MODULE", "start_method_config"]
@@ -25,6 +29,36 @@ START_METHOD_KEY = "distributed.worker.multiprocessing-method"
 #: The module the forkserver imports (its import warms the process).
 WARM_MODULE = "tvof_control.studies._warm"
 _PREPARED: list[bool] = []
+
+
+def _start_forkserver() -> None:
+    """Start the forkserver with this process's ``sys.path`` and SIGINT ignored.
+
+    - ``sys.path``: the forkserver imports the preload before it is told the parent's
+      path (Python 3.11 passes it and does not apply it), so a toolbox found through a
+      path the parent added at run time (a notebook's ``sys.path.insert``) would be
+      another copy than the parent's, or none; given as ``PYTHONPATH`` while it starts,
+      it imports the same files as this process.
+    - SIGINT: ignored from its first instruction (a disposition kept across exec, and by
+      Python's start-up): a Ctrl-C while it imports would otherwise end it with a
+      traceback on the shared terminal (it ignores SIGINT itself only once its imports
+      are done). The workers ignore SIGINT anyway (``_preload``).
+    """
+    import multiprocessing.forkserver as forkserver
+
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    saved = os.environ.get("PYTHONPATH")
+    os.environ["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if isinstance(p, str) and p)
+    try:
+        forkserver.ensure_running()
+    finally:
+        if saved is None:
+            os.environ.pop("PYTHONPATH", None)
+        else:
+            os.environ["PYTHONPATH"] = saved
+        if old is not None:
+            signal.signal(signal.SIGINT, old)
 
 
 def _prepare_forkserver() -> bool:
@@ -44,9 +78,7 @@ def _prepare_forkserver() -> bool:
             with dask.config.set({START_METHOD_KEY: "forkserver"}):
                 ctx = get_context()
             ctx.set_forkserver_preload(["distributed", WARM_MODULE])
-            import multiprocessing.forkserver as forkserver
-
-            forkserver.ensure_running()
+            _start_forkserver()
             ok = True
     except Exception:  # noqa: BLE001 - fall back to dask's default start method
         ok = False

@@ -10,11 +10,15 @@ only means the workers warm themselves up as before (``_worker.warm_worker``).
 
 from __future__ import annotations
 
+import warnings
+
 try:
     import tvof_control.io  # noqa: F401 - the scenario files of the points
 
     from ._worker import warm_worker
 
-    warm_worker(False)
+    with warnings.catch_warnings():     # nothing on the terminal from a helper process
+        warnings.simplefilter("ignore")
+        warm_worker(False)
 except Exception:  # noqa: BLE001, S110 - warming is an optimization, never a failure
     pass
