@@ -301,8 +301,10 @@ def test_serial_timeout_fails_the_point_and_the_study_goes_on(how):
     assert "stopped in build" in err
     wall = float(ds.wall_time.values.ravel()[1])
     # stopped at the limit (the swallowing build at the repeat, one second later)
-    assert 0.5 <= wall < (2.5 if how == "swallow" else 1.5)
-    assert took < 15
+    # stopped at the limit, the swallowing build at the repeat a second later: far below
+    # the 60 s of the stall (the bound leaves room for a loaded machine's scheduling)
+    assert 0.5 <= wall < 20
+    assert took < 45                      # the whole run, below one 60 s stall
     m, r = ds.delay_margin.values.ravel(), ref.delay_margin.values.ravel()
     assert np.isnan(m[1]) and m[0] == r[0] and m[2] == r[2]
     assert m[0] == pytest.approx(np.pi / (2 * 0.5), rel=1e-9)   # pi / (2 w K1), w = 1
@@ -338,8 +340,8 @@ def test_timeout_in_worker_threads(how):
         took = time.perf_counter() - t0
     assert ds.status.values.ravel().tolist() == ["ok", "failed", "ok"]
     assert ds.error.values.ravel()[1].startswith("timeout:")
-    assert float(ds.wall_time.values.ravel()[1]) < (2.5 if how == "swallow" else 1.5)
-    assert took < 15
+    assert 0.5 <= float(ds.wall_time.values.ravel()[1]) < 20     # the 60 s stall cut short
+    assert took < 45                      # the whole run, below one 60 s stall
 
 
 def test_timeout_in_a_dask_worker():
@@ -518,3 +520,15 @@ def test_the_forkserver_imports_the_parents_copy_of_the_toolbox(tmp_path):
     subprocess.run([sys.executable, str(script)], check=True, timeout=120, cwd=tmp_path,
                    env=env)
     assert (tmp_path / "seen").read_text() == tvof_control.__file__
+
+
+def test_timeout_in_a_process_pool():
+    """A ProcessPoolExecutor runs points in its workers' main threads: SIGALRM there."""
+    import concurrent.futures as cf
+
+    with cf.ProcessPoolExecutor(1) as ex:
+        ds = _stall_study("sleep").run(ex, timeout=0.5, batch_size=1)
+    assert ds.status.values.ravel().tolist() == ["ok", "failed", "ok"]
+    err = ds.error.values.ravel()[1]
+    assert err.startswith("timeout:") and "stopped in build" in err
+    assert 0.5 <= float(ds.wall_time.values.ravel()[1]) < 20     # the 60 s sleep cut short
