@@ -484,7 +484,8 @@ if __name__ == "__main__":
 """
 
 
-@pytest.mark.parametrize("start", ["_start_forkserver()", "pass"])
+@pytest.mark.parametrize("start", ["_start_forkserver()",
+                                   pytest.param("pass", marks=pytest.mark.slow)])
 def test_the_forkserver_ignores_sigint_while_it_imports(tmp_path, start):
     """What the forkserver's preload sees of SIGINT: ignored when the study starts it (a
     Ctrl-C during its imports would end it with a traceback), Python's handler when

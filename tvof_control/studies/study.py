@@ -432,9 +432,9 @@ class Study:
             ``warning`` (messages) and ``wall_time`` (s); attributes
             ``toolbox_version``, ``study_definition`` (canonical JSON),
             ``study_hash``, ``points_computed`` and ``points_reused`` (this run),
-            ``cluster_start_seconds`` (starting and warming the workers of the cluster
-            this run started or connected to; 0 serially or on a given Client or
-            Executor, whose warm-up is included).
+            ``cluster_start_seconds`` (from the start of the run until its workers were
+            ready: starting the LocalCluster of ``executor=n`` or connecting to an
+            address, then warming the workers; 0 serially).
 
         Raises
         ------
