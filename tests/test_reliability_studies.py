@@ -340,3 +340,267 @@ def test_study_options_are_checked_as_given(kwargs, match):
     float it is (it was reported as a string), a non-mapping is refused by name."""
     with pytest.raises(StudyError, match=match):
         Study(ScenarioFile("example1"), {"delay.tau": [0.1]}, **kwargs)
+
+
+# ----------------------------------------------------------------------------- timeout, exit
+
+
+def _stall_study(how, stall=0.2, **kw):
+    return Study(cases.stalling_tiny, {"delay.tau": [0.1, 0.2, 0.3], "stall": [stall],
+                                       "how": [how]}, metrics=["delay_margin"], **kw)
+
+
+@pytest.mark.parametrize("value", [0, -1.0, float("nan"), float("inf"), "1", True, 1e9])
+def test_timeout_must_be_a_positive_number_of_seconds(build, value):
+    with pytest.raises(StudyError, match="timeout must be"):
+        small(build).run(timeout=value)
+
+
+@pytest.mark.parametrize("how", ["sleep", "spin", "swallow"])
+def test_serial_timeout_fails_the_point_and_the_study_goes_on(how):
+    import signal
+
+    before = signal.getsignal(signal.SIGALRM)
+    ref = _stall_study(how, stall=-1.0).run()          # no point stalls: the reference
+    t0 = time.perf_counter()
+    ds = _stall_study(how).run(timeout=0.5)
+    took = time.perf_counter() - t0
+    status = ds.status.values.ravel().tolist()
+    assert status == ["ok", "failed", "ok"]
+    err = ds.error.values.ravel()[1]
+    assert err.startswith("timeout: the point did not finish within timeout=0.5 s")
+    assert "stopped in build" in err
+    wall = float(ds.wall_time.values.ravel()[1])
+    # stopped at the limit (the swallowing build at the repeat, one second later)
+    # stopped at the limit, the swallowing build at the repeat a second later: far below
+    # the 60 s of the stall (the bound leaves room for a loaded machine's scheduling)
+    assert 0.5 <= wall < 20
+    assert took < 45                      # the whole run, below one 60 s stall
+    m, r = ds.delay_margin.values.ravel(), ref.delay_margin.values.ravel()
+    assert np.isnan(m[1]) and m[0] == r[0] and m[2] == r[2]
+    assert m[0] == pytest.approx(np.pi / (2 * 0.5), rel=1e-9)   # pi / (2 w K1), w = 1
+    assert signal.getsignal(signal.SIGALRM) is before           # the handler is restored
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)   # and no timer left
+
+
+def test_timeout_in_a_metric_names_the_metric():
+    from tvof_control.studies import study_metric
+
+    @study_metric(needs="design")
+    def spin(scenario, design, simulation):
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < 60:
+            pass
+        return 1.0
+
+    ds = Study(cases.tiny_build(), {"delay.tau": [0.1]},
+               metrics=["delay_margin", spin]).run(timeout=0.5)
+    assert ds.status.values.ravel().tolist() == ["failed"]
+    assert "stopped in metric 'spin'" in ds.error.values.ravel()[0]
+
+
+@pytest.mark.parametrize("how", ["spin", "swallow"])
+def test_timeout_in_worker_threads(how):
+    """Points in a thread (thread pools, dask workers' task threads) are stopped by an
+    exception raised in that thread."""
+    import concurrent.futures as cf
+
+    with cf.ThreadPoolExecutor(2) as ex:
+        t0 = time.perf_counter()
+        ds = _stall_study(how).run(ex, timeout=0.5)
+        took = time.perf_counter() - t0
+    assert ds.status.values.ravel().tolist() == ["ok", "failed", "ok"]
+    assert ds.error.values.ravel()[1].startswith("timeout:")
+    assert 0.5 <= float(ds.wall_time.values.ravel()[1]) < 20     # the 60 s stall cut short
+    assert took < 45                      # the whole run, below one 60 s stall
+
+
+def test_timeout_in_a_dask_worker():
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cl, Client(cl) as client:
+        ds = _stall_study("spin").run(client, timeout=0.5, batch_size=1)
+    assert ds.status.values.ravel().tolist() == ["ok", "failed", "ok"]
+    assert "stopped in build" in ds.error.values.ravel()[1]
+
+
+@pytest.mark.slow
+def test_timeout_in_worker_processes_of_a_cluster_the_run_starts():
+    ds = _stall_study("spin").run(2, timeout=1.0, batch_size=1)
+    assert ds.status.values.ravel().tolist() == ["ok", "failed", "ok"]
+    assert ds.error.values.ravel()[1].startswith("timeout:")
+    assert ds.attrs["cluster_start_seconds"] > 0
+
+
+def test_a_build_calling_sys_exit_fails_its_point_only():
+    study = Study(cases.exiting_tiny, {"delay.tau": [0.1, 0.2], "exit": [0.2]},
+                  metrics=["delay_margin"])
+    ds = study.run()
+    assert ds.status.values.ravel().tolist() == ["ok", "failed"]
+    err = ds.error.values.ravel()[1]
+    assert err.startswith("build: called sys.exit(3) (SystemExit)") and "study goes on" in err
+    r = study.evaluate({"delay.tau": 0.2, "exit": 0.2})
+    assert r.status == 2 and "sys.exit(3)" in r.error
+
+
+def test_a_metric_calling_sys_exit_fails_its_point_only():
+    from tvof_control.studies import study_metric
+
+    @study_metric(needs="design")
+    def bye(scenario, design, simulation):
+        import sys
+
+        sys.exit("bye")
+
+    ds = Study(cases.tiny_build(), {"delay.tau": [0.1]}, metrics=["delay_margin", bye]).run()
+    assert ds.status.values.ravel().tolist() == ["failed"]
+    assert "metric 'bye': called sys.exit('bye')" in ds.error.values.ravel()[0]
+    assert ds.delay_margin.values.ravel()[0] == pytest.approx(np.pi, rel=1e-9)  # kept
+
+
+@pytest.mark.parametrize("kind", ["ThreadPoolExecutor", "ProcessPoolExecutor"])
+def test_a_shut_down_executor_is_refused(build, tmp_path, kind):
+    import concurrent.futures as cf
+
+    ex = getattr(cf, kind)(1)
+    ex.shutdown()
+    with pytest.raises(StudyError, match=f"executor: the {kind} was shut down"):
+        small(build).run(ex, store=tmp_path / "s")
+    assert not (tmp_path / "s").exists()
+
+
+def test_an_executor_refusing_work_mid_run_is_a_study_error(build):
+    import concurrent.futures as cf
+
+    class Closing(cf.ThreadPoolExecutor):
+        def submit(self, *a, **kw):
+            self.shutdown()                     # shut down by someone else mid-submit
+            return super().submit(*a, **kw)
+
+    with Closing(1) as ex, pytest.raises(StudyError, match="refused work.*shut down"):
+        small(build).run(ex, batch_size=1)
+
+
+def test_a_closed_dask_client_is_refused(build, tmp_path):
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cl:
+        client = Client(cl)
+        client.close()
+        with pytest.raises(StudyError, match="executor: the dask Client .* is closed"):
+            small(build).run(client, store=tmp_path / "s")
+    assert not (tmp_path / "s").exists()
+
+
+def test_cluster_start_seconds_is_zero_serially(build):
+    assert small(build).run().attrs["cluster_start_seconds"] == 0.0
+
+
+@pytest.mark.slow
+def test_the_workers_of_a_cluster_the_run_starts_are_forked_warm():
+    import multiprocessing
+
+    from tvof_control.studies import study_metric
+
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        pytest.skip("no forkserver on this platform")
+    warm = study_metric(needs="design")(cases.started_warm)
+    study = Study(cases.tiny_build(), {"delay.tau": [0.1, 0.2, 0.3, 0.4]},
+                  metrics=["delay_margin", warm])
+    first = study.run(2, batch_size=1)
+    second = study.run(2, batch_size=1)
+    for ds in (first, second):
+        assert ds.status.values.ravel().tolist() == ["ok"] * 4, ds.error.values
+        assert (ds.started_warm.values == 1.0).all()
+        assert ds.attrs["cluster_start_seconds"] > 0
+    np.testing.assert_allclose(first.delay_margin.values.ravel(),
+                               np.pi / (2 * 0.5) * np.ones(4), rtol=1e-9)
+    assert study.evaluate({"delay.tau": 0.1}).values["started_warm"] == 0.0  # not here
+
+
+def test_cli_timeout(tmp_path, capsys):
+    from tvof_control.cli import main
+
+    (tmp_path / "tiny.toml").write_text(cases.TINY)
+    f = tmp_path / "s.toml"
+    f.write_text('name = "t"\nscenario = "tiny.toml"\nmetrics = ["delay_margin"]\n'
+                 '[grid]\n"delay.tau" = [0.1, 0.2]\n')
+    assert main(["study", str(f), "--out", str(tmp_path / "a"), "--quiet", "--no-figures",
+                 "--timeout", "0"]) == 2
+    assert "timeout must be" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists()
+    assert main(["study", str(f), "--out", str(tmp_path / "b"), "--quiet", "--no-figures",
+                 "--timeout", "30"]) == 0
+    assert (tmp_path / "b" / "summary.csv").exists()
+
+
+_PROBE = """
+import multiprocessing as mp, sys
+sys.path.insert(0, {d!r})
+from tvof_control.studies._cluster import _start_forkserver
+
+def nothing():
+    pass
+
+if __name__ == "__main__":
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["sigint_probe"])
+    {start}
+    p = ctx.Process(target=nothing)
+    p.start()
+    p.join()
+"""
+
+
+@pytest.mark.parametrize("start", ["_start_forkserver()",
+                                   pytest.param("pass", marks=pytest.mark.slow)])
+def test_the_forkserver_ignores_sigint_while_it_imports(tmp_path, start):
+    """What the forkserver's preload sees of SIGINT: ignored when the study starts it (a
+    Ctrl-C during its imports would end it with a traceback), Python's handler when
+    multiprocessing starts it (the control case: the probe can tell them apart)."""
+    (tmp_path / "sigint_probe.py").write_text(
+        "import signal\n"
+        f"open({str(tmp_path / 'seen')!r}, 'w').write("
+        "str(signal.getsignal(signal.SIGINT) == signal.SIG_IGN))\n")
+    script = tmp_path / "run.py"
+    script.write_text(_PROBE.format(d=str(tmp_path), start=start))
+    subprocess.run([sys.executable, str(script)], check=True, timeout=120,
+                   env={**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path),
+                                                                      *sys.path])})
+    seen = (tmp_path / "seen").read_text()
+    assert seen == ("True" if start != "pass" else "False")
+
+
+def test_the_forkserver_imports_the_parents_copy_of_the_toolbox(tmp_path):
+    """A toolbox found through a path the parent added at run time (not in PYTHONPATH) is
+    the copy the forkserver preloads, so forked workers run the parent's code."""
+    import tvof_control
+
+    pkg_root = os.path.dirname(os.path.dirname(tvof_control.__file__))
+    (tmp_path / "where_probe.py").write_text(
+        "import sys\n"
+        f"open({str(tmp_path / 'seen')!r}, 'w').write(sys.modules['tvof_control'].__file__ "
+        "if 'tvof_control' in sys.modules else 'none')\n")
+    script = tmp_path / "run.py"
+    script.write_text(_PROBE.format(d=str(tmp_path), start="_start_forkserver()").replace(
+        '"sigint_probe"', '"tvof_control.studies._warm", "where_probe"').replace(
+        "sys.path.insert(0, ", f"sys.path.insert(0, {pkg_root!r}); sys.path.insert(0, "))
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    subprocess.run([sys.executable, str(script)], check=True, timeout=120, cwd=tmp_path,
+                   env=env)
+    assert (tmp_path / "seen").read_text() == tvof_control.__file__
+
+
+def test_timeout_in_a_process_pool():
+    """A ProcessPoolExecutor runs points in its workers' main threads: SIGALRM there."""
+    import concurrent.futures as cf
+
+    with cf.ProcessPoolExecutor(1) as ex:
+        ds = _stall_study("sleep").run(ex, timeout=0.5, batch_size=1)
+    assert ds.status.values.ravel().tolist() == ["ok", "failed", "ok"]
+    err = ds.error.values.ravel()[1]
+    assert err.startswith("timeout:") and "stopped in build" in err
+    assert 0.5 <= float(ds.wall_time.values.ravel()[1]) < 20     # the 60 s sleep cut short

@@ -15,11 +15,14 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
+from ._cluster import start_method_config
+from ._deadline import check_timeout
 from ._definition import callable_identity, canonical_json, definition_hash, jsonable
 from ._worker import (
     FAILED,
@@ -37,6 +40,7 @@ from .validation import (
     RESERVED_NAMES,
     check_build,
     check_count,
+    check_executor_open,
     check_flag,
     check_grid,
     check_options,
@@ -44,6 +48,7 @@ from .validation import (
     check_workers,
     connect_scheduler,
     count_points,
+    executor_refused,
 )
 
 __all__ = ["DEFAULT_METRICS", "Study", "open_study"]
@@ -404,7 +409,7 @@ class Study:
     # -- running -------------------------------------------------------------------------
     def run(self, executor: Any = None, *, store: Any = None, progress: bool = False,
             overwrite: bool = False, retry_failed: bool = False,
-            batch_size: int | None = None) -> Any:
+            batch_size: int | None = None, timeout: float | None = None) -> Any:
         """Evaluate every point not yet finished and return the dataset.
 
         Parameters
@@ -428,6 +433,15 @@ class Study:
         batch_size : int, optional
             Points per task (default: 1 serially; with workers, up to 8 so that
             every worker gets at least 16 tasks).
+        timeout : float, optional
+            Seconds a point may take (build, design and metrics together); a point
+            still running then is stopped and recorded as failed (``error`` starts with
+            ``timeout:`` and names the stage), and the study goes on. Enforced in every
+            executor: by ``SIGALRM`` where the point runs in a process's main thread
+            (serially, ``ProcessPoolExecutor``), by an exception raised in the point's
+            thread elsewhere (dask workers, thread pools). The stop takes effect between
+            two Python bytecodes: one long call into compiled code ends first. None: no
+            limit.
 
         Returns
         -------
@@ -436,7 +450,10 @@ class Study:
             computed), ``status`` ("ok", "failed", "skipped"), ``error``,
             ``warning`` (messages) and ``wall_time`` (s); attributes
             ``toolbox_version``, ``study_definition`` (canonical JSON),
-            ``study_hash``, ``points_computed`` and ``points_reused`` (this run).
+            ``study_hash``, ``points_computed`` and ``points_reused`` (this run),
+            ``cluster_start_seconds`` (from the start of the run until its workers were
+            ready: starting the LocalCluster of ``executor=n`` or connecting to an
+            address, then warming the workers; 0 serially).
 
         Raises
         ------
@@ -457,6 +474,7 @@ class Study:
         from .store import StudyStore
 
         check_workers(executor)
+        timeout = check_timeout(timeout)
         overwrite = check_flag(overwrite, "overwrite")
         retry_failed = check_flag(retry_failed, "retry_failed")
         progress = check_flag(progress, "progress")
@@ -484,6 +502,7 @@ class Study:
                 shapes[name] = ()
         dims = {m.name: m.dims for m in self.metrics}
         computed = 0
+        start_seconds = 0.0
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -494,6 +513,8 @@ class Study:
         try:
             if pending:
                 with _runner(executor, self, bar) as runner:
+                    runner.timeout = timeout
+                    start_seconds = float(getattr(runner, "start_seconds", 0.0))
                     b = batch_size or (1 if runner.workers == 1 else max(
                         1, min(8, len(pending) // (16 * runner.workers))))
                     batches = [[(i, *self.point(i)) for i in pending[a:a + int(b)]]
@@ -523,6 +544,7 @@ class Study:
                       state, columns)
         ds.attrs["points_computed"] = computed
         ds.attrs["points_reused"] = n - len(pending)
+        ds.attrs["cluster_start_seconds"] = start_seconds
         return ds
 
     def _conform(self, r: PointResult, shapes: dict[str, tuple[int, ...]]) -> PointResult:
@@ -605,6 +627,7 @@ def _record(state: dict[str, Any], r: PointResult, columns: list[str]) -> None:
 
 class _Serial:
     workers = 1
+    timeout: float | None = None
 
     def __init__(self, study: Study) -> None:
         self.task = study.task()
@@ -614,7 +637,7 @@ class _Serial:
 
         with threadpool_limits(limits=1):
             for b in batches:
-                yield run_batch(self.task, self.task.key, b)
+                yield run_batch(self.task, self.task.key, b, self.timeout)
 
 
 def _failed_batch(batch: list[Any], exc: BaseException) -> list[PointResult]:
@@ -623,9 +646,12 @@ def _failed_batch(batch: list[Any], exc: BaseException) -> list[PointResult]:
 
 
 class _Dask:
+    timeout: float | None = None
+
     def __init__(self, client: Any, study: Study, own: Any = None, bar: Any = None) -> None:
         import cloudpickle
 
+        check_executor_open(client)
         self.client, self.own = client, own
         self.key = study.hash
         _phase(bar, "warming the workers (imports, compiled kernels)")
@@ -644,7 +670,8 @@ class _Dask:
         run = uuid.uuid4().hex[:8]               # keys unique per run: never a stale result
         futs = {}
         for j, b in enumerate(batches):
-            f = self.client.submit(run_batch, self.payload, self.key, b, pure=False,
+            f = self.client.submit(run_batch, self.payload, self.key, b, self.timeout,
+                                   pure=False,
                                    key=f"tvof-study-{self.key[:10]}-{run}-{j}")
             futs[f] = b
         self.futures = list(futs)
@@ -668,9 +695,12 @@ class _Dask:
 
 
 class _Futures:
+    timeout: float | None = None
+
     def __init__(self, executor: Any, study: Study) -> None:
         import cloudpickle
 
+        check_executor_open(executor)
         self.ex = executor
         self.key = study.hash
         self.payload = cloudpickle.dumps(study.task())
@@ -680,7 +710,14 @@ class _Futures:
     def run(self, batches: list[list[Any]]) -> Iterator[list[PointResult]]:
         import concurrent.futures as cf
 
-        futs = {self.ex.submit(run_batch, self.payload, self.key, b): b for b in batches}
+        futs = {}
+        for b in batches:
+            try:
+                futs[self.ex.submit(run_batch, self.payload, self.key, b, self.timeout)] = b
+            except RuntimeError as exc:         # shut down (or broken) while we submit
+                for f in futs:
+                    f.cancel()
+                raise executor_refused(self.ex, exc) from None
         self.futures = list(futs)
         for f in cf.as_completed(self.futures):
             try:
@@ -724,6 +761,7 @@ def _phase(bar: Any, text: str | None) -> None:
 def _runner(executor: Any, study: Study, bar: Any = None) -> Iterator[Any]:
     import concurrent.futures as cf
 
+    started = time.perf_counter()
     if executor is None:
         yield _Serial(study)
         return
@@ -745,7 +783,7 @@ def _runner(executor: Any, study: Study, bar: Any = None) -> Iterator[Any]:
         n_w = int(executor)
         _phase(bar, f"starting a cluster of {n_w} worker{'s' if n_w != 1 else ''}")
         try:
-            with dask.config.set(WORKER_CONFIG):
+            with dask.config.set({**WORKER_CONFIG, **start_method_config()}):
                 cluster = LocalCluster(n_workers=int(executor), threads_per_worker=1,
                                        processes=True, dashboard_address=None,
                                        env=dict(_BLAS_ENV), silence_logs=logging.ERROR,
@@ -786,6 +824,7 @@ def _runner(executor: Any, study: Study, bar: Any = None) -> Iterator[Any]:
                          f"address, a dask Client or a concurrent.futures.Executor, got "
                          f"{type(executor).__name__}")
     _phase(bar, None)
+    r.start_seconds = time.perf_counter() - started   # cluster start + warm-up
     try:
         yield r
     except BaseException:
