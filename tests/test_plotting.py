@@ -436,8 +436,8 @@ def test_save_all_figures_single_output_skips_snapshots(tmp_path):
 
 
 def test_figures_and_animation_share_helpers_without_an_import_circle():
-    """animation, topology and delays import only _common (roots also topology's warning
-    class); figures imports animation lazily."""
+    """animation, topology, delays and communication import only _common (roots also
+    topology's warning class); figures imports animation lazily."""
     import ast
     from pathlib import Path
 
@@ -452,8 +452,10 @@ def test_figures_and_animation_share_helpers_without_an_import_circle():
     assert imports("topology", False) <= {"_common"}
     assert imports("roots", False) <= {"_common", "topology"}   # topology's PlotWarning
     assert imports("delays", False) <= {"_common"}
+    assert imports("communication", False) <= {"_common"}
     assert imports("_common", False) == set()
-    assert imports("figures", True) == {"_common", "topology", "roots", "delays"}
+    assert imports("figures", True) == {"_common", "topology", "roots", "delays",
+                                        "communication"}
     assert "animation" in imports("figures", False)           # inside save_all_figures
 
 
