@@ -14,7 +14,7 @@ from communication_reference import bernoulli_lost, reference_run
 
 import tvof_control as tv
 from tvof_control.errors import ResourceError, SimulationError, UnusedOptionWarning
-from tvof_control.model import Formation, TVOFProblem
+from tvof_control.model import Formation, SwitchingSignal, TVOFProblem
 
 T_REF = 3.0
 TE_REF = np.linspace(0.0, T_REF, 31)
@@ -104,6 +104,27 @@ def test_per_link_delays_directed_against_reference():
             assert np.abs(getattr(sim, name) - ref[name]).max() <= TOL, (method, name)
         np.testing.assert_array_equal(sim.sends, ref["sends"])
         np.testing.assert_array_equal(sim.packets.lost, [ref["lost"][k] for k in ref["links"]])
+
+
+@pytest.mark.parametrize("case", ["sampled_loss20", "triggered_quantized_lossy"])
+def test_switching_every_0_7_s_against_reference(ex1, case):
+    """Example 1's three topologies cycled every 0.7 s (four switches in 3 s; the links
+    and weights change between packets): both methods <= 1e-6, equal send counts."""
+    sc, d = ex1
+    pb = d.problem
+    sw = SwitchingSignal.periodic(pb.switching.topologies, dwell=0.7, t_final=3.0)
+    dd = dataclasses.replace(d, problem=TVOFProblem(pb.followers, pb.leaders, sw, pb.delay,
+                                                    pb.formation))
+    assert len(sw.intervals(3.0)) == 5
+    ref = reference_run(dd, CASES[case], sc.x0, sc.z0, sc.zeta0, 3.0, TE_REF)
+    for method in ("rk4", "adaptive"):
+        sim = tv.simulate(dd, 3.0, sc.x0, sc.z0, sc.zeta0, t_eval=TE_REF, method=method,
+                          communication=CASES[case])
+        for name in ("y", "zeta", "z"):
+            err = np.abs(getattr(sim, name) - ref[name]).max()
+            assert err <= TOL, (method, name, err)
+        np.testing.assert_array_equal(sim.sends, ref["sends"])
+        assert np.array_equal(sim.topology[[6, 8, 15]], [0, 1, 2])
 
 
 def test_without_communication_bit_identical(ex1):
@@ -198,8 +219,11 @@ def test_bad_inputs_refused(ex1):
                           Formation(bad_h, pb.formation.hdot))
     dd = dataclasses.replace(d, problem=problem)
     with pytest.raises(SimulationError, match=r"formation h\(t\) of follower 2 is NaN at "
-                                              r"t = 0\.3"):
+                                              r"t = 0\.3") as info:
         tv.simulate(dd, 1.0, sc.x0, sc.z0, sc.zeta0, communication=tv.Communication(period=0.1))
+    part = info.value.partial                       # the samples and packets before 0.3 s
+    assert part.stats["partial"] and part.t[-1] <= 0.3
+    assert part.sends.tolist() == [3] * 7 and part.communication.period == 0.1
     with pytest.warns(UnusedOptionWarning, match="prehistory is not used"):
         tv.simulate(d, 0.2, sc.x0, sc.z0, sc.zeta0, communication=tv.Communication(period=0.1),
                     prehistory=lambda t: (np.asarray(sc.zeta0), np.asarray(sc.z0)))
@@ -273,3 +297,18 @@ def test_streamed_output_equals_the_kept_run(ex1):
     assert np.array_equal(y, kept.y)
     assert np.array_equal(np.concatenate([c.zeta for c in chunks]), kept.zeta)
     assert np.array_equal(last.sends, kept.sends) and last.packets == kept.packets
+
+
+def test_sparse_and_dense_assembly_agree(ex1):
+    """Above 200 states the stepper keeps A sparse and steps stage by stage; below, one
+    affine map per RK4 step (runs of >= 8 equal steps). Forced sparse on Example 1, with
+    sampling slow enough for the affine maps to be used: the same run to rounding."""
+    sc, d = ex1
+    comm = tv.Communication(period=0.25, loss=0.2, seed=1, quantization=0.01)
+    cl = tv.simulation.closed_loop(d)
+    cl.sparse = True
+    for method in ("rk4", "adaptive"):
+        a = tv.simulate(d, 2.0, sc.x0, sc.z0, sc.zeta0, method=method, communication=comm)
+        b = tv.simulate(cl, 2.0, sc.x0, sc.z0, sc.zeta0, method=method, communication=comm)
+        assert np.abs(a.y - b.y).max() <= 1e-10 * np.abs(a.y).max()
+        assert np.array_equal(a.sends, b.sends)

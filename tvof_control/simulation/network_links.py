@@ -87,7 +87,8 @@ def network_memory(cl: ClosedLoop, comm: Communication, t_final: float,
     """Refuse (ResourceError) a networked run whose packet logs exceed the memory budget.
 
     The estimate: the send times of every agent at every sending instant
-    (``(N + M) (t_final / T + 1)`` floats) and the packets in flight
+    (``(N + M) (t_final / T + 1)`` floats, 32 bytes each in the run's lists and 8 in the
+    result's arrays) and the packets in flight
     (``links (sigma / T + 2)`` packets of ``2 q + 2`` floats plus ~200 bytes of Python
     overhead each). Returns the estimate in bytes.
 
@@ -107,7 +108,7 @@ def network_memory(cl: ClosedLoop, comm: Communication, t_final: float,
     n_send = t_final / comm.interval + 1.0
     sigma = max(float(d.bound) for d, _, _ in cl.delay_groups)
     flight = recv.size * (sigma / comm.interval + 2.0) * (8.0 * (2 * cl.q + 2) + 200.0)
-    est = 8.0 * (cl.N + cl.M) * n_send + flight + 8.0 * recv.size * (2 * cl.q + 4)
+    est = 40.0 * (cl.N + cl.M) * n_send + flight + 8.0 * recv.size * (2 * cl.q + 4)
     check_memory(est, "keeping the packet logs of this networked simulation",
                  {"agents": cl.N + cl.M, "links": int(recv.size),
                   "sending instants": int(math.ceil(n_send)),
@@ -221,15 +222,18 @@ class PacketNetwork:
 
     def _send_all(self, t: float, zeta: np.ndarray, z: np.ndarray, first: bool) -> None:
         N, comm = self.cl.N, self.comm
-        for j in range(N + self.cl.M):
-            v = zeta[j] if j < N else z[j - N]
-            if not first and not comm.sends(t, v, self.last[j]):
-                continue
+        V = np.concatenate([zeta, z])                           # (N + M, q) values now
+        who = np.ones(N + self.cl.M, dtype=bool)
+        if not first and comm.trigger is not None:              # one threshold per check
+            d = V - self.last
+            who = np.sqrt(np.einsum("jq,jq->j", d, d)) >= comm.trigger.threshold(t)
+        for j in np.flatnonzero(who).tolist():
+            v = V[j]
             m = int(self.sends[j])
             self.sends[j] += 1
             self.times[j].append(t)
             self.last[j] = v
-            qv = np.asarray(comm.quantize(np.array(v, dtype=float)), dtype=float)
+            qv = np.asarray(comm.quantize(v), dtype=float)
             for e in self.out_links[j].tolist():
                 i = int(self.recv[e])
                 if comm.is_lost(i, j, m):
