@@ -451,8 +451,9 @@ def test_save_all_figures_single_output_skips_snapshots(tmp_path):
 
 
 def test_figures_and_animation_share_helpers_without_an_import_circle():
-    """animation, topology and delays import only _common (roots also topology's warning
-    class); figure_set, the figure set, imports the figure modules at its top."""
+    """animation, topology, delays and communication import only _common (roots also
+    topology's warning class); figure_set, the figure set, imports the figure modules at
+    its top."""
     import ast
     from pathlib import Path
 
@@ -467,12 +468,13 @@ def test_figures_and_animation_share_helpers_without_an_import_circle():
     assert imports("topology", False) <= {"_common"}
     assert imports("roots", False) <= {"_common", "topology"}   # topology's PlotWarning
     assert imports("delays", False) <= {"_common"}
+    assert imports("communication", False) <= {"_common"}
     assert imports("_common", False) == set()
     assert imports("checks", False) == set()
     assert imports("figures", False) == {"_common", "checks", "topology", "roots", "delays"}
     assert imports("simulation_plot", False) == {"checks", "figures"}
-    assert imports("figure_set", False) == {"_common", "animation", "delays", "figures",
-                                            "roots", "topology"}
+    assert imports("figure_set", False) == {"_common", "animation", "communication", "delays",
+                                            "figures", "roots", "topology"}
 
 
 def test_tvofplot_is_a_controlplot_with_2d_axes_and_lines(ex1):
