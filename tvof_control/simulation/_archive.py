@@ -29,6 +29,7 @@ import numpy as np
 
 from ..errors import SimulationError
 from ..io.files import atomic_write, describe_path, open_regular_file
+from ..model.naming import ProblemInfo
 
 __all__ = ["save_simulation", "load_simulation", "FORMAT", "jsonable"]
 
@@ -410,8 +411,6 @@ def _info_back(value: Any, name: str) -> Any:
     """Inverse of :func:`_info_json` (tuples of names, arrays of numbers)."""
     if not (isinstance(value, dict) and set(value) == {"ProblemInfo"}):
         return value
-    from ..model.naming import ProblemInfo
-
     d = value["ProblemInfo"]
 
     def tup(v: Any) -> Any:
@@ -450,7 +449,6 @@ def _unpack(cls: type, arrays: dict[str, np.ndarray], meta: dict[str, Any], name
             if rec is None:
                 kwargs[field_name] = None
             else:
-                from ..model.naming import ProblemInfo
                 try:
                     kwargs[field_name] = ProblemInfo.from_json(rec)
                 except (ValueError, TypeError, KeyError) as exc:

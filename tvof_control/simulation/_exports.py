@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SimulationError, TVOFError
+from ..model.naming import default_agent_names
 
 __all__ = ["simulation_to_xarray", "simulation_to_mat"]
 
@@ -43,8 +44,6 @@ def _names(sim: Any, problem: Any) -> dict[str, Any]:
         ins = [list(v) for v in info.input_labels]
         lsl = list(info.leader_state_labels)
     else:
-        from ..model.naming import default_agent_names
-
         fn, ln = (list(v) for v in default_agent_names(N, M))
         outs = [[f"y[{j}]" for j in range(p)] for _ in range(N)]
         sts = [[f"x[{j}]" for j in range(v.shape[1])] for v in sim.x]

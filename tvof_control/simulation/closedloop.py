@@ -50,6 +50,7 @@ import scipy.sparse as sp
 
 from ..errors import ShapeError
 from ..model.agents import agent_label
+from ._packed import compensation_gains, delay_groups, topology_csr
 
 __all__ = ["StateLayout", "ClosedLoop", "closed_loop"]
 
@@ -269,8 +270,6 @@ class ClosedLoop:
         self.layout = StateLayout(fol, obs, lead, q, e0, tuple(est))
         self.sparse = self.layout.size > SPARSE_THRESHOLD
         tops = pb.switching.topologies
-        from ._packed import delay_groups, topology_csr
-
         self.L_F = tuple(topology_csr(G, "L_F") for G in tops)     # never dense for large N
         self.L_FE = tuple(topology_csr(G, "L_FE") for G in tops)
         self.delay_groups = delay_groups(pb)
@@ -326,8 +325,6 @@ class ClosedLoop:
         """
         if self._blocks is not None:
             return self._blocks
-        from ._packed import compensation_gains
-
         Gr = compensation_gains(self.design)
         S = self.S
         seen: dict[bytes, tuple[np.ndarray, ...]] = {}

@@ -71,6 +71,7 @@ from scipy.optimize import brentq
 from ..errors import DelayError, SimulationError, TVOFError
 from ..model.agents import agent_label
 from ..utils.validate import real_number
+from ._packed import topology_csr
 from .closedloop import ClosedLoop
 from .history import HermiteHistory, hermite_weights
 from .tableau import BLOWUP
@@ -487,8 +488,6 @@ def lambda_max(G: Any) -> float:
         b = getattr(G, "eigenvalue_bounds", None)
         if b is not None:
             return float(b[1])
-    from ._packed import topology_csr
-
     if G.n_followers < DENSE_EIG_MAX:
         return float(np.max(np.abs(G.eigenvalues)))
     L = topology_csr(G, "L_F")

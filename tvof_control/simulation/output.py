@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SimulationError
+from .results import Simulation
 
 __all__ = ["ZarrOutput"]
 
@@ -79,8 +80,6 @@ class StreamSink:
 
 def last_sample(sim: Any) -> Any:
     """The last sample of a Simulation, copied, as a Simulation of one sample."""
-    from .results import Simulation
-
     sl = slice(-1, None)
     cp = lambda v: np.array(v[sl])  # noqa: E731
     return Simulation(
@@ -174,8 +173,6 @@ class ZarrOutput:
     def read(path: str | Path) -> Any:
         """Read a store written by a simulation back as a :class:`~.results.Simulation`."""
         import zarr
-
-        from .results import Simulation
 
         g = zarr.open_group(str(path), mode="r")
         n, m = list(g.attrs["n"]), list(g.attrs["m"])

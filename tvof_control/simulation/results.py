@@ -9,6 +9,11 @@ from typing import Any
 import control as ct
 import numpy as np
 
+from ..errors import ShapeError
+from ..model.naming import ProblemInfo, default_agent_names
+from ._archive import load_simulation, save_simulation
+from ._exports import simulation_to_mat, simulation_to_xarray
+
 __all__ = ["Simulation", "simulations_to_timeresponse"]
 
 
@@ -121,8 +126,6 @@ class Simulation:
 
     # -- views (plot12: to_timeresponse and plot) -----------------------------------------
     def _info(self, problem: Any) -> Any:
-        from ..model.naming import ProblemInfo
-
         if problem is not None:
             return ProblemInfo.from_problem(problem)
         return self.problem_info
@@ -167,8 +170,6 @@ class Simulation:
             outs, sts, ins = info.output_labels, info.state_labels, info.input_labels
             lsl = info.leader_state_labels
         else:
-            from ..model.naming import default_agent_names
-
             fn, ln = default_agent_names(N, M)
             outs = [[f"y[{j}]" for j in range(self.y.shape[2])]] * N
             sts = [[f"x[{j}]" for j in range(v.shape[1])] for v in self.x]
@@ -235,8 +236,6 @@ class Simulation:
         >>> bool(ds["y"].sel(follower="follower2", output="y[1]")[-1] == sim.y[-1, 1, 1])
         True
         """
-        from ._exports import simulation_to_xarray
-
         return simulation_to_xarray(self, problem, units=units)
 
     def to_mat(self, path: str | Path, problem: Any = None) -> Path:
@@ -285,8 +284,6 @@ class Simulation:
         >>> bool(np.array_equal(m["x"][0, 2], sim.x[2]))
         True
         """
-        from ._exports import simulation_to_mat
-
         return simulation_to_mat(self, path, problem)
 
     def plot(self, kind: str = "tracking", problem: Any = None, **kwargs: Any) -> Any:
@@ -396,8 +393,6 @@ class Simulation:
             ``path`` is a folder or not writable, its folder does not exist, or ``stats``
             holds a value JSON cannot represent (the message names the key).
         """
-        from ._archive import save_simulation
-
         return save_simulation(self, path)
 
     @classmethod
@@ -420,8 +415,6 @@ class Simulation:
             archive, holds pickles, or its arrays are missing, of the wrong dtype or of
             inconsistent shapes; the message names the file and what is wrong.
         """
-        from ._archive import load_simulation
-
         return load_simulation(cls, path)
 
 
@@ -437,8 +430,6 @@ def _trace_label(params: Any, k: int) -> str:
             return f"{v:g}" if isinstance(v, float) else str(v)
 
         return ", ".join(f"{key}={text(v)}" for key, v in params.items())
-    from ..errors import ShapeError
-
     raise ShapeError(f"params[{k}] must be a dict of parameters or a label (str), got "
                      f"{type(params).__name__}")
 
@@ -510,8 +501,6 @@ def simulations_to_timeresponse(simulations: Any, params: Any = None, *, problem
     >>> type(trl).__name__, [r.sysname for r in trl], [float(r.time[-1]) for r in trl]
     ('TimeResponseList', ['0.5 s', '1 s'], [0.5, 1.0])
     """
-    from ..errors import ShapeError
-
     sims = list(simulations) if not isinstance(simulations, Simulation) else [simulations]
     if not sims:
         raise ShapeError("simulations is empty: one TimeResponseData needs at least one trace")

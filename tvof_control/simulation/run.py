@@ -29,6 +29,9 @@ from ..errors import (
 )
 from ..model.agents import agent_label
 from ..model.naming import ProblemInfo
+from ..synthesis.algorithm import Design
+from ._packed import compensation_gains
+from .cache import KernelCacheWarning, cache_dir
 from .closedloop import ClosedLoop, closed_loop
 from .integrators import (
     RK4,
@@ -41,6 +44,7 @@ from .integrators import (
     rk4_plan,
     step_rate,
 )
+from .kernels import available, compile_time_once, kernels, kernels_cached
 from .output import MemorySink, StreamSink, ZarrOutput
 from .results import Simulation
 from .steppers import integrate
@@ -668,7 +672,6 @@ def simulate(design: Any, t_final: float, x0: Any, z0: Any, zeta0: Any = None, *
     _check_delays(cl, t_final)
     compile_time = 0.0
     if bk == "numba":
-        from .kernels import compile_time_once
         compile_time = compile_time_once()
     sink = _sink(cl, te, output)
     show = bool(progress) if progress is not None else est.seconds > LONG_RUN
@@ -779,8 +782,6 @@ def _execute(cl: ClosedLoop, t_final: float, initial: tuple[Any, ...], opts: RK4
 
 
 def _is_design(obj: Any) -> bool:
-    from ..synthesis.algorithm import Design
-
     return isinstance(obj, Design)
 
 
@@ -839,12 +840,9 @@ def resolve_backend(backend: str) -> str:
         raise SimulationError(f"backend must be 'auto', 'numba' or 'numpy', got {backend!r}")
     if backend == "numpy":
         return "numpy"
-    from .kernels import available
-
     if available():
         return "numba"
     if backend == "numba":
-        from .kernels import kernels
         kernels()  # raises ImportError with the reason
     return "numpy"
 
@@ -856,9 +854,6 @@ def _auto_backend(cl: ClosedLoop, t_final: float, opts: RK4 | Adaptive, samples:
     already loaded); else numpy for a run estimated below :data:`AUTO_NUMPY_SECONDS`
     with numpy, and numba with a :class:`~.cache.KernelCacheWarning` (a one-time
     compilation) above it."""
-    from .cache import KernelCacheWarning, cache_dir
-    from .kernels import kernels_cached
-
     if kernels_cached():
         return "numba", est
     est_np = estimate_work(cl, t_final, opts, samples, "numpy", streaming)
@@ -963,8 +958,6 @@ def _output_types(cl: ClosedLoop) -> tuple[list[tuple[Any, ...]], np.ndarray, np
     cached = getattr(cl, "_output_types", None)
     if cached is not None:
         return cached
-    from ._packed import compensation_gains
-
     Gr = compensation_gains(cl.design)
     groups: dict[bytes, list[int]] = {}
     mats = []
