@@ -50,7 +50,7 @@ import scipy.sparse as sp
 
 from ..errors import ShapeError
 from ..model.agents import agent_label
-from ._packed import compensation_gains, delay_groups, topology_csr
+from . import _packed
 
 __all__ = ["StateLayout", "ClosedLoop", "closed_loop"]
 
@@ -270,9 +270,9 @@ class ClosedLoop:
         self.layout = StateLayout(fol, obs, lead, q, e0, tuple(est))
         self.sparse = self.layout.size > SPARSE_THRESHOLD
         tops = pb.switching.topologies
-        self.L_F = tuple(topology_csr(G, "L_F") for G in tops)     # never dense for large N
-        self.L_FE = tuple(topology_csr(G, "L_FE") for G in tops)
-        self.delay_groups = delay_groups(pb)
+        self.L_F = tuple(_packed.topology_csr(G, "L_F") for G in tops)     # never dense for large N
+        self.L_FE = tuple(_packed.topology_csr(G, "L_FE") for G in tops)
+        self.delay_groups = _packed.delay_groups(pb)
         if not self.sparse:
             self.L_F = tuple(L.toarray() for L in self.L_F)
             self.L_FE = tuple(L.toarray() for L in self.L_FE)
@@ -325,7 +325,7 @@ class ClosedLoop:
         """
         if self._blocks is not None:
             return self._blocks
-        Gr = compensation_gains(self.design)
+        Gr = _packed.compensation_gains(self.design)
         S = self.S
         seen: dict[bytes, tuple[np.ndarray, ...]] = {}
         out = []

@@ -30,6 +30,7 @@ from ..errors import (
 from ..model.agents import agent_label
 from ..model.naming import ProblemInfo
 from ..synthesis.algorithm import Design
+from . import kernels as _kernels
 from ._packed import compensation_gains
 from .cache import KernelCacheWarning, cache_dir
 from .closedloop import ClosedLoop, closed_loop
@@ -44,7 +45,6 @@ from .integrators import (
     rk4_plan,
     step_rate,
 )
-from .kernels import available, compile_time_once, kernels, kernels_cached
 from .output import MemorySink, StreamSink, ZarrOutput
 from .results import Simulation
 from .steppers import integrate
@@ -672,7 +672,7 @@ def simulate(design: Any, t_final: float, x0: Any, z0: Any, zeta0: Any = None, *
     _check_delays(cl, t_final)
     compile_time = 0.0
     if bk == "numba":
-        compile_time = compile_time_once()
+        compile_time = _kernels.compile_time_once()
     sink = _sink(cl, te, output)
     show = bool(progress) if progress is not None else est.seconds > LONG_RUN
     return _execute(cl, t_final, (xs, z0a, zeta0a, te, pre), opts, bk, lim_steps, sink,
@@ -840,10 +840,10 @@ def resolve_backend(backend: str) -> str:
         raise SimulationError(f"backend must be 'auto', 'numba' or 'numpy', got {backend!r}")
     if backend == "numpy":
         return "numpy"
-    if available():
+    if _kernels.available():
         return "numba"
     if backend == "numba":
-        kernels()  # raises ImportError with the reason
+        _kernels.kernels()  # raises ImportError with the reason
     return "numpy"
 
 
@@ -854,7 +854,7 @@ def _auto_backend(cl: ClosedLoop, t_final: float, opts: RK4 | Adaptive, samples:
     already loaded); else numpy for a run estimated below :data:`AUTO_NUMPY_SECONDS`
     with numpy, and numba with a :class:`~.cache.KernelCacheWarning` (a one-time
     compilation) above it."""
-    if kernels_cached():
+    if _kernels.kernels_cached():
         return "numba", est
     est_np = estimate_work(cl, t_final, opts, samples, "numpy", streaming)
     if (est_np.seconds < AUTO_NUMPY_SECONDS and est_np.steps <= lim_steps

@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from ..io.scenario_type import Scenario
+from ..simulation.kernels import available, compile_kernels, kernels_cached
 from .errors import SkipPoint
 from .metrics import STAGES, Metric, PointContext
 
@@ -95,8 +97,6 @@ def evaluate_point(task: Task, index: int, params: Mapping[str, Any], seed: int)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            from ..io.scenario_type import Scenario
-
             try:
                 scenario = task.build(dict(params), int(seed))
             except SkipPoint as exc:
@@ -172,15 +172,13 @@ def pin_blas() -> None:
 def warm_worker(lmi: bool = False) -> int:
     """Import what points need (cvxpy too when ``lmi``: the study certifies), load the
     compiled kernels when they are cached (never compile here) and pin BLAS (run once on
-    every worker, shown as the "warming the workers" phase); returns the pid."""
+    every worker, shown as the "warming the workers" phase); returns the pid.
+
+    The simulator, the spectral code and Algorithm 1 are loaded with this module (through
+    ``metrics``), so unpickling this function on a worker imports them."""
     pin_blas()
     if lmi:
         import cvxpy  # noqa: F401
-    import tvof_control.simulation  # noqa: F401
-    import tvof_control.spectral  # noqa: F401
-    import tvof_control.synthesis  # noqa: F401
-    from tvof_control.simulation.kernels import available, compile_kernels, kernels_cached
-
     if available() and kernels_cached():     # load them now, not on the first point
         compile_kernels()
     return os.getpid()

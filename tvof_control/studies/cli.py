@@ -31,6 +31,7 @@ import numpy as np
 
 from ..utils.jsonio import to_json
 from .errors import StudyError, StudyInterrupted
+from .files import read_study_file
 from .validation import check_cli_output
 
 # A local cluster runs at most this many worker processes per CPU of the machine.
@@ -122,8 +123,6 @@ def run_study_command(args: argparse.Namespace) -> int:
         A bad study file, an existing store without ``--resume`` /
         ``--overwrite``, or a store of another study.
     """
-    from .files import read_study_file
-
     quiet = bool(getattr(args, "quiet", False))
     sf = read_study_file(args.file)
     study = sf.study

@@ -82,7 +82,15 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import TVOFError
+from ..io.expressions import parse_expression
+from ..io.files import describe_path, read_regular_file
+from ..io.scenario import LIMITS, data_path, dump_scenario, load_scenario
+from ..model.problem import TVOFProblem
+from ..model.random import random_delay, random_initial_states, random_switching, random_topologies
 from .errors import StudyError
+from .samplers import LatinHypercube, RandomUniform
+from .study import DEFAULT_METRICS, Study
 
 __all__ = ["SCENARIO_KEYS", "ScenarioFile", "StudyFile", "load_study", "read_study_file"]
 
@@ -151,9 +159,6 @@ def assign(doc: dict[str, Any], key: str, value: Any) -> None:
 def _read_text(path: Path, what: str) -> str:
     """The UTF-8 text of the regular file ``path``, read up to the scenario files' size
     limit only (a device, a FIFO or a huge file is refused, nothing blocks)."""
-    from ..io.files import describe_path, read_regular_file
-    from ..io.scenario import LIMITS
-
     data = read_regular_file(path, limit=int(LIMITS["file_chars"]) * 4, error=StudyError,
                              what=what)
     try:
@@ -165,8 +170,6 @@ def _read_text(path: Path, what: str) -> str:
 
 def _resolve_scenario(name: str, base_dir: Path | None) -> tuple[str, str]:
     """(TOML text, source) of a scenario given by path (relative to base_dir) or bundled name."""
-    from ..io.scenario import data_path
-
     if "\n" in name:                     # TOML text rather than a name
         return name, "<text>"
     candidates = []
@@ -187,8 +190,6 @@ def _resolve_scenario(name: str, base_dir: Path | None) -> tuple[str, str]:
 
 
 def _substitute(template: str, params: Mapping[str, Any], where: str) -> Any:
-    from ..io.expressions import parse_expression
-
     def repl(m: re.Match[str]) -> str:
         name = m.group(1)
         if name not in params:
@@ -321,8 +322,6 @@ class ScenarioFile:
         return doc
 
     def __call__(self, params: Mapping[str, Any], seed: int) -> Any:
-        from ..io.scenario import dump_scenario, load_scenario
-
         doc = self.document(params)
         if self._template is None:
             self._template = load_scenario(self.text)
@@ -365,14 +364,6 @@ def _check_random(r: dict[str, Any]) -> dict[str, Any]:
 
 def _randomize(sc: Any, r: Mapping[str, Any], seed: int) -> Any:
     """Apply the ``random`` options to a loaded scenario, all drawn from one Generator."""
-    from ..model.problem import TVOFProblem
-    from ..model.random import (
-        random_delay,
-        random_initial_states,
-        random_switching,
-        random_topologies,
-    )
-
     rng = np.random.default_rng(seed)
     pr = sc.problem
     switching, delay = pr.switching, pr.delay
@@ -486,8 +477,6 @@ def read_study_file(path_or_text: str | Path) -> StudyFile:
     ...
     tvof_control.studies.errors.StudyError: study file 'no_such_study': no such file
     """
-    from .study import DEFAULT_METRICS, Study
-
     text, source, base, stem = _study_text(path_or_text)
     where = f"study file {source}"
     doc = _study_document(text, source, where)
@@ -518,8 +507,6 @@ def read_study_file(path_or_text: str | Path) -> StudyFile:
 
 def _study_text(path_or_text: str | Path) -> tuple[str, str, Path | None, str]:
     """Step 1: (text, source, base directory, stem) of TOML text, a path or a bundled name."""
-    from ..io.scenario import data_path
-
     if isinstance(path_or_text, str) and "\n" in path_or_text:
         return path_or_text, "<text>", None, "study"
     p = Path(path_or_text)
@@ -584,8 +571,6 @@ def _check_grid_and_simulate(grid: dict[str, Any], simulate: dict[str, Any],
 
 def _study_samples(samples: Any, where: str) -> tuple[dict[str, Any], list[str]]:
     """Step 5: [samples] as the Study's keyword arguments, and the sampled keys."""
-    from .samplers import LatinHypercube, RandomUniform
-
     if samples is None:
         return {}, []
     if not isinstance(samples, dict):
@@ -648,8 +633,6 @@ def _check_first_point(study: Any, build: Any, where: str) -> None:
     """Step 8: fail early on a key that does not fit the scenario (the space's first point)."""
     if study.n_points:
         params, _ = study.point(0)
-        from ..errors import TVOFError
-
         try:
             build.document(params)
         except (StudyError, TVOFError) as exc:

@@ -49,6 +49,9 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import GainError
+from ..simulation import simulate
+from ..spectral import observer_spectral_abscissa
 from .errors import StudyError
 
 __all__ = ["METRICS", "Metric", "PointContext", "describe_metrics", "study_metric"]
@@ -257,8 +260,6 @@ class PointContext:
     def simulation(self) -> Any:
         """The simulation of the point (``tvof_control.simulate`` with the study's options)."""
         def run() -> Any:
-            from ..simulation import simulate
-
             kw = {k: v for k, v in self.simulate_options.items() if k != "t_final"}
             sc = self.scenario
             return simulate(self.design, self.t_final, sc.x0, sc.z0, sc.zeta0, **kw)
@@ -271,8 +272,6 @@ class PointContext:
     def _observer(self) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
         d = self.design
         if d.K1 is None:
-            from ..errors import GainError
-
             raise GainError("the design has no observer gain K1 (set K1 in the scenario)")
         if d.is_network:
             raise StudyError(
@@ -374,8 +373,6 @@ def _spectral_abscissa(ctx: PointContext) -> float:
     sigma = float(ctx.design.problem.delay.sigma)
 
     def run() -> float:
-        from ..spectral import observer_spectral_abscissa
-
         return float(observer_spectral_abscissa(S, K1, lam, [sigma]))
     return _memo(("spectral_abscissa", _fp(S), _fp(K1), lam, sigma), run)
 
@@ -394,8 +391,6 @@ def _delay_margin(ctx: PointContext) -> float:
     if not d.is_network:
         return float(d.delay_margin[0])
     if d.network is None:
-        from ..errors import GainError
-
         raise GainError("delay_margin: the design has no observer gain K1 (set K1 in the "
                         "scenario); the network margin needs one")
     theta = float(d.network_margin[0])

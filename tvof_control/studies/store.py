@@ -38,12 +38,18 @@ from typing import Any
 import numpy as np
 
 from ._worker import PENDING, PointResult
-from .errors import StudyStoreError, StudyWarning
-from .store_safety import CREATING, StoreLock, check_store_argument, foreign_zarr_node, store_errors
+from .errors import StudyError, StudyStoreError, StudyWarning
+from .store_safety import (
+    CREATING,
+    FORMAT,
+    StoreLock,
+    check_store_argument,
+    foreign_zarr_node,
+    store_errors,
+)
 
 __all__ = ["FORMAT"]
 
-FORMAT = "tvof_control.study-store/1"
 _CHUNK = 256
 
 
@@ -51,8 +57,6 @@ def _zarr() -> Any:
     try:
         import zarr
     except ImportError as exc:  # pragma: no cover - the studies extra is missing
-        from .errors import StudyError
-
         raise StudyError("a study store needs zarr: pip install 'tvof_control[studies]'") from exc
     return zarr
 

@@ -23,12 +23,15 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from ..errors import TVOFError
 from .errors import StudyStoreError
 
 # The validation helpers below are internal to this package (used by its modules,
 # documented in their docstrings, not part of the user API).
 __all__ = ["CREATING", "StudyStoreIOError"]
 
+#: The format attribute of a store written by this package (re-exported by ``store``).
+FORMAT = "tvof_control.study-store/1"
 #: Attribute written first when a store is created (an interrupted creation keeps it).
 CREATING = "tvof_control.study-store/creating"
 
@@ -51,8 +54,6 @@ def check_store_argument(store: Any) -> None:
 
 def foreign_zarr_node(path: Path) -> str | None:
     """Why the zarr node at ``path`` is not this package's to replace (None: it may be)."""
-    from .store import FORMAT
-
     meta = path / "zarr.json"
     if (path / ".zarray").exists():
         return "a zarr (v2) array"
@@ -137,8 +138,6 @@ class StoreLock:
 @contextlib.contextmanager
 def store_errors(where: Any, action: str) -> Iterator[None]:
     """Re-raise any non-TVOF error of ``action`` on the store as a StudyStoreError."""
-    from ..errors import TVOFError
-
     try:
         yield
     except TVOFError:

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import __version__
 from ._definition import callable_identity, canonical_json, definition_hash, jsonable
 from ._worker import (
     FAILED,
@@ -27,11 +28,13 @@ from ._worker import (
     STATUS_NAMES,
     PointResult,
     Task,
+    evaluate_point,
     run_batch,
     warm_worker,
 )
 from .errors import StudyError, StudyInterrupted, StudyStoreError
 from .metrics import METRICS, Metric, history_times, resolve_metrics
+from .store import FORMAT, StudyStore, _local_path, _zarr
 from .validation import (
     MAX_POINTS,
     RESERVED_NAMES,
@@ -72,8 +75,6 @@ PRELOAD = "tvof_control.studies._preload"
 
 
 def _version() -> str:
-    from .. import __version__
-
     return __version__
 
 
@@ -373,8 +374,6 @@ class Study:
             ``error`` and ``warning`` (messages, empty when none) and ``wall_time`` (s).
             A failure is reported there, not raised.
         """
-        from ._worker import evaluate_point
-
         return evaluate_point(self.task(), -1, params, seed)
 
     def __repr__(self) -> str:
@@ -435,8 +434,6 @@ class Study:
         With ``progress``, the bar shows the start-up phases of a cluster ("starting a
         cluster of n workers", "warming the workers") before the first point.
         """
-        from .store import StudyStore
-
         check_workers(executor)
         overwrite = check_flag(overwrite, "overwrite")
         retry_failed = check_flag(retry_failed, "retry_failed")
@@ -525,8 +522,6 @@ def _drop_empty_store(st: Any, store: Any, state: dict[str, Any]) -> bool:
     """Remove a local store that holds no finished point (a run stopped before its first
     point, or one that overwrote a store): an interrupted or failed run leaves either
     committed points or nothing. Returns whether it was removed."""
-    from .store import _local_path
-
     path = _local_path(store) if st is not None else None
     if path is None or np.any(state["status"] != PENDING) or not path.is_dir():
         return False
@@ -875,8 +870,6 @@ def open_study(store: Any) -> Any:
     >>> ds["status"].values.ravel().tolist(), ds.attrs["n_ok"]
     (['ok', 'ok'], 2)
     """
-    from .store import FORMAT, StudyStore, _local_path, _zarr
-
     zarr = _zarr()
     path = _local_path(store)
     try:

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from ..model.naming import ProblemInfo
 from .errors import StudyError
 
 __all__ = ["to_timeresponse"]
@@ -28,8 +29,6 @@ def _channels(ds: Any, name: str, problem: Any) -> list[str]:
                          "'time'; to_timeresponse takes variables over 'time' (and 'output')")
     n = ds.sizes["output"]
     if problem is not None:
-        from ..model.naming import ProblemInfo
-
         info = ProblemInfo.from_problem(problem)
         labels = [f"{info.follower_names[i]}.{lab}"
                   for i in range(len(info.follower_names)) for lab in info.output_labels[i]]

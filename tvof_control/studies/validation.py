@@ -41,7 +41,10 @@ from typing import Any
 
 import numpy as np
 
+from ..simulation import simulate as simulate_fn
+from ..synthesis import design as design_fn
 from .errors import StudyError
+from .metrics import DEFAULT_OPTIONS
 
 # The validation helpers below are internal to this package (used by its modules,
 # documented in their docstrings, not part of the user API).
@@ -203,9 +206,6 @@ def check_options(simulate: Mapping[str, Any], design: Mapping[str, Any],
                   metrics: Iterable[Any]) -> None:
     """Keywords and values of ``simulate``, ``design``, ``certify``, ``metric_options``."""
     from ..lmi.blocks import METHODS
-    from ..simulation import simulate as simulate_fn
-    from ..synthesis import design as design_fn
-
     allowed, _ = _keywords(simulate_fn, ("design", "x0", "z0", "zeta0"))
     unknown = sorted(set(simulate) - allowed)
     if unknown:
@@ -224,8 +224,6 @@ def check_options(simulate: Mapping[str, Any], design: Mapping[str, Any],
                          f"choose one of {METHODS}")
     if "tol" in certify:
         _finite_positive(certify["tol"], "certify['tol']")
-    from .metrics import DEFAULT_OPTIONS
-
     metrics = list(metrics)
     names = {m.name for m in metrics}
     timed = [m.name for m in metrics if tuple(m.dims[:1]) == ("time",)]
