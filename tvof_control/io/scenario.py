@@ -109,6 +109,7 @@ from ..model.topology import Topology
 from ..synthesis.algorithm import Design, design
 from ..synthesis.gains import check_k2, check_observer_gain
 from ..synthesis.options import check_network_structure, network_only_message, weight
+from ..utils.validate import real_number
 from .expressions import Expression, parse_expression
 from .files import describe_path, read_regular_file
 from .scenario_type import Scenario
@@ -292,22 +293,25 @@ def _show_int(v: int) -> str:
     return text if len(text) <= 30 else f"{text[:12]}...{text[-6:]} ({len(text)} digits)"
 
 
+def _too_large(v: Any, x: float) -> str:
+    shown = _show_int(v) if isinstance(v, int) else f"{x:g}"
+    return f"number {shown} is too large (magnitude at most {LIMITS['magnitude']:g})"
+
+
+# The scenario's wording of real_number's checks (the message follows "path: ").
+_REAL_MESSAGES = {
+    "type": lambda v, x: f"expected a number, got {_kind(v)}",
+    "finite": lambda v, x: f"expected a finite number, got {x!r}",
+    "magnitude": _too_large,
+    "positive": lambda v, x: f"expected a positive number, got {x:g}",
+    "nonnegative": lambda v, x: f"expected a number >= 0, got {x:g}",
+}
+
+
 def _real(v: Any, path: str, *, positive: bool = False, nonnegative: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise _fail(path, f"expected a number, got {_kind(v)}")
-    limit = LIMITS["magnitude"]
-    if isinstance(v, int) and abs(v) > limit:
-        raise _fail(path, f"number {_show_int(v)} is too large (magnitude at most {limit:g})")
-    x = float(v)
-    if not math.isfinite(x):
-        raise _fail(path, f"expected a finite number, got {x!r}")
-    if abs(x) > limit:
-        raise _fail(path, f"number {x:g} is too large (magnitude at most {limit:g})")
-    if positive and not x > 0:
-        raise _fail(path, f"expected a positive number, got {x:g}")
-    if nonnegative and not x >= 0:
-        raise _fail(path, f"expected a number >= 0, got {x:g}")
-    return x
+    return real_number(v, path, error=lambda m: _fail(path, m), accept=(int, float),
+                       positive=positive, nonnegative=nonnegative,
+                       magnitude=LIMITS["magnitude"], messages=_REAL_MESSAGES)
 
 
 def _int(v: Any, path: str, lo: int | None = None, hi: int | None = None) -> int:

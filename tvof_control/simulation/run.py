@@ -10,7 +10,6 @@ its bounds, Ctrl-C) keeps what it computed: the exception carries ``.partial``.
 from __future__ import annotations
 
 import contextlib
-import math
 import numbers
 import warnings
 from collections.abc import Callable, Sequence
@@ -30,6 +29,7 @@ from ..errors import (
 from ..model.agents import agent_label
 from ..model.naming import ProblemInfo
 from ..synthesis.algorithm import Design
+from ..utils.validate import real_number
 from . import kernels as _kernels
 from ._packed import compensation_gains
 from .cache import KernelCacheWarning, cache_dir
@@ -248,18 +248,13 @@ def _number(value: Any, name: str, *, integer: bool = False, minimum: float = 0.
             strict: bool = True) -> float:
     """A real finite number above ``minimum`` (``>=`` when not ``strict``), else
     SimulationError naming the option; bool, complex and strings are refused."""
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
-    if ok and integer:
-        ok = float(value) == int(value) if math.isfinite(float(value)) else False
-    if ok:
-        v = float(value)
-        ok = math.isfinite(v) and (v > minimum if strict else v >= minimum)
-    if not ok:
-        what = "an integer" if integer else "a number"
-        cmp = ">" if strict else ">="
-        raise SimulationError(f"{name} must be {what} {cmp} {minimum:g} (finite), got "
-                              f"{value!r}")
-    return float(value)
+    what = "an integer" if integer else "a number"
+    text = (f"{name} must be {what} {'>' if strict else '>='} {minimum:g} (finite), got "
+            f"{value!r}")
+    return real_number(value, name, error=SimulationError, accept=(numbers.Real,),
+                       integer=integer, minimum=minimum, strict=strict,
+                       messages=dict.fromkeys(("type", "finite", "integer", "minimum"),
+                                              lambda v, x: text))
 
 
 def _times(cl: ClosedLoop, t_final: float, t_eval: Any) -> np.ndarray:
