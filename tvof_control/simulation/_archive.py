@@ -30,6 +30,8 @@ import numpy as np
 from ..errors import SimulationError
 from ..io.files import atomic_write, describe_path, open_regular_file
 from ..model.naming import ProblemInfo
+from ..utils.jsonio import MAX_DEPTH
+from ..utils.jsonio import jsonable as json_data
 
 __all__ = ["save_simulation", "load_simulation", "FORMAT", "jsonable"]
 
@@ -49,63 +51,42 @@ _SMALL = 1 << 24
 _META_CHARS = 10_000_000
 
 
-# Nesting depth of lists and dicts that jsonable accepts (JSON readers recurse on it).
-_MAX_DEPTH = 100
-_BIG_INT = 10**4200
+def _refuse(reason: str, where: str, value: Any) -> SimulationError:
+    """The archive's wording of :func:`tvof_control.utils.jsonio.jsonable`'s refusals."""
+    if reason == "big integer":
+        return SimulationError(f"{where} is an integer of more than 4200 digits, which cannot "
+                               "be saved")
+    if reason == "complex":
+        return SimulationError(f"{where} is the complex number {value!r}, which cannot be "
+                               "saved; store its real and imaginary parts")
+    if reason == "circular":
+        return SimulationError(f"{where} contains itself (a circular reference), which "
+                               "cannot be saved")
+    if reason == "deep":
+        return SimulationError(f"{describe_path(where)} is nested more than {MAX_DEPTH} "
+                               "lists or dicts deep, which cannot be saved")
+    if reason == "dtype":
+        return SimulationError(f"{where} is an array of dtype {value.dtype}, which cannot be "
+                               "saved as JSON (numbers only)")
+    if reason == "key":
+        return SimulationError(f"{where} has the key {value!r} of type {type(value).__name__}; "
+                               "only string keys can be saved")
+    return SimulationError(
+        f"{where} is a {type(value).__name__} ({describe_path(repr(value), 60)}), which cannot "
+        "be saved: only numbers, strings, booleans, None, numpy scalars and arrays, and lists "
+        "and dicts of them can")
 
 
-def jsonable(value: Any, where: str, _inside: tuple[int, ...] = ()) -> Any:
+def jsonable(value: Any, where: str) -> Any:
     """``value`` as JSON data: numbers, strings, booleans, None, lists and str-keyed dicts.
 
     numpy scalars become Python numbers, numpy arrays and tuples become lists and
     ``os.PathLike`` objects strings; anything else (a complex number, an object, a list
     or dict that contains itself or is nested more than 100 deep) is a SimulationError
-    naming ``where``.
+    naming ``where`` (:func:`tvof_control.utils.jsonio.jsonable` with the archive's
+    wording; non-finite floats stay floats).
     """
-    if value is None or isinstance(value, (bool, str)):
-        return value
-    if isinstance(value, int) and abs(value) >= _BIG_INT:  # Python's int-to-text limit
-        raise SimulationError(f"{where} is an integer of more than 4200 digits, which cannot "
-                              "be saved")
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        return value
-    if isinstance(value, np.generic):
-        if np.iscomplexobj(value):
-            raise SimulationError(f"{where} is the complex number {value!r}, which cannot be "
-                                  "saved; store its real and imaginary parts")
-        item = value.item()
-        if isinstance(item, np.floating):  # longdouble: no Python type holds it exactly
-            item = float(item)
-        return jsonable(item, where, _inside)
-    if isinstance(value, (list, tuple, dict)):
-        if id(value) in _inside:
-            raise SimulationError(f"{where} contains itself (a circular reference), which "
-                                  "cannot be saved")
-        if len(_inside) >= _MAX_DEPTH:
-            raise SimulationError(f"{describe_path(where)} is nested more than {_MAX_DEPTH} "
-                                  "lists or dicts deep, which cannot be saved")
-        _inside = (*_inside, id(value))
-    if isinstance(value, np.ndarray):
-        if value.dtype.kind not in "biuf":
-            raise SimulationError(f"{where} is an array of dtype {value.dtype}, which cannot be "
-                                  "saved as JSON (numbers only)")
-        return value.tolist()
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v, f"{where}[{k}]", _inside) for k, v in enumerate(value)]
-    if isinstance(value, dict):
-        out = {}
-        for k, v in value.items():
-            if not isinstance(k, str):
-                raise SimulationError(f"{where} has the key {k!r} of type {type(k).__name__}; "
-                                      "only string keys can be saved")
-            out[k] = jsonable(v, f"{where}[{k!r}]", _inside)
-        return out
-    if isinstance(value, os.PathLike):
-        return os.fspath(value)
-    raise SimulationError(
-        f"{where} is a {type(value).__name__} ({describe_path(repr(value), 60)}), which cannot "
-        "be saved: only numbers, strings, booleans, None, numpy scalars and arrays, and lists "
-        "and dicts of them can")
+    return json_data(value, where, _refuse)
 
 
 def _target(path: Any, what: str) -> Path:

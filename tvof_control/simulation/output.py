@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SimulationError
+from ._archive import jsonable
 from .results import Simulation
 
 __all__ = ["ZarrOutput"]
@@ -165,8 +166,6 @@ class ZarrOutput:
             g[k][pos:pos + n] = v
 
     def _close(self, stats: dict[str, Any]) -> None:
-        from ._archive import jsonable
-
         self._group.attrs["stats"] = jsonable(stats, "stats")
 
     @staticmethod

@@ -14,50 +14,54 @@ import functools
 import hashlib
 import inspect
 import json
-import math
 from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
-
+from ..utils.jsonio import MAX_DEPTH
+from ..utils.jsonio import jsonable as json_data
 from .errors import StudyError
 
 __all__ = ["callable_identity", "canonical_json", "definition_hash", "jsonable"]
 
 
+def _refuse(reason: str, where: str, value: Any) -> StudyError:
+    """The study definition's wording of :func:`tvof_control.utils.jsonio.jsonable`'s
+    refusals."""
+    if reason == "key":
+        return StudyError(f"{where}: mapping keys must be strings, got {value!r}")
+    if reason == "circular":
+        return StudyError(f"{where} contains itself (a circular reference); a study "
+                          "definition must be data")
+    if reason == "deep":
+        return StudyError(f"{where} is nested more than {MAX_DEPTH} lists or dicts deep; a "
+                          "study definition must be data")
+    if reason == "big integer":
+        return StudyError(f"{where}: an integer of more than 4200 digits cannot be written as "
+                          "JSON; a study definition must be data")
+    return StudyError(f"{where}: {type(value).__name__} {value!r:.60} is not plain data "
+                      "(numbers, strings, booleans, lists, dicts); a study definition must be "
+                      "data")
+
+
+def _identity(v: Any, where: str) -> Any:
+    if callable(v):
+        return callable_identity(v)
+    raise _refuse("other", where, v)
+
+
 def jsonable(v: Any, what: str = "value") -> Any:
     """``v`` as plain JSON data (numpy scalars and arrays become numbers and lists).
 
-    Non-finite floats become the strings ``"nan"``, ``"inf"``, ``"-inf"``;
+    Non-finite floats become the strings ``"nan"``, ``"inf"``, ``"-inf"``; complex
+    numbers ``{"complex": [re, im]}``; functions their :func:`callable_identity`;
     anything else that is not numbers, strings, booleans, None, lists or
     string-keyed mappings is refused (the definition must be data).
+    (:func:`tvof_control.utils.jsonio.jsonable` with the study's rules and wording.)
     """
-    if v is None or isinstance(v, (bool, str)):
-        return v
-    if isinstance(v, (np.bool_,)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        x = float(v)
-        return x if math.isfinite(x) else str(x)
-    if isinstance(v, (complex, np.complexfloating)):
-        return {"complex": [jsonable(complex(v).real), jsonable(complex(v).imag)]}
-    if isinstance(v, np.ndarray):
-        return [jsonable(x, what) for x in v.tolist()] if v.ndim else jsonable(v.item(), what)
-    if isinstance(v, (list, tuple, range)):
-        return [jsonable(x, what) for x in v]
-    if isinstance(v, Mapping):
-        out = {}
-        for k, x in v.items():
-            if not isinstance(k, str):
-                raise StudyError(f"{what}: mapping keys must be strings, got {k!r}")
-            out[k] = jsonable(x, f"{what}.{k}")
-        return out
-    if callable(v):
-        return callable_identity(v)
-    raise StudyError(f"{what}: {type(v).__name__} {v!r:.60} is not plain data (numbers, strings, "
-                     "booleans, lists, dicts); a study definition must be data")
+    return json_data(v, what, _refuse, nonfinite="string", complex_as="tagged", dtypes=None,
+                     mappings=(Mapping,), sequences=(list, tuple, range), paths=False,
+                     other=_identity, index=lambda where, k: where,
+                     key=lambda where, k: f"{where}.{k}")
 
 
 def canonical_json(definition: Any) -> str:

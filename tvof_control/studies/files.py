@@ -88,6 +88,7 @@ from ..io.files import describe_path, read_regular_file
 from ..io.scenario import LIMITS, data_path, dump_scenario, load_scenario
 from ..model.problem import TVOFProblem
 from ..model.random import random_delay, random_initial_states, random_switching, random_topologies
+from ._definition import jsonable
 from .errors import StudyError
 from .samplers import LatinHypercube, RandomUniform
 from .study import DEFAULT_METRICS, Study
@@ -283,8 +284,6 @@ class ScenarioFile:
 
     def study_identity(self) -> dict[str, Any]:
         """The scenario text's hash and the overrides (for the study hash)."""
-        from ._definition import jsonable
-
         return {"scenario_file_sha256": hashlib.sha256(self.text.encode("utf-8")).hexdigest(),
                 "set": jsonable(self.set, "set"), "derived": self.derived,
                 "random": jsonable(self.random, "random")}

@@ -1,9 +1,14 @@
-"""The package's one converter of results to JSON data (internal-but-public).
+"""The package's converter of results to JSON data (internal-but-public).
 
 Certificates, summaries and archives store numbers, numpy scalars and arrays,
-complex numbers, paths and nested containers. :func:`to_json` turns them into plain
-JSON values (dict with string keys, list, str, int, float, bool, None); the caller
-chooses what a non-finite float, a complex number and anything else become.
+complex numbers, paths and nested containers. Both functions here turn them into
+plain JSON values (dict with string keys, list, str, int, float, bool, None):
+
+* :func:`to_json` is lenient, for what is shown or reported: anything it does not
+  know becomes its ``repr`` (or what the caller chooses);
+* :func:`jsonable` is strict, for what is stored and read back (simulation archives,
+  study definitions and their hashes): what is not plain data is refused with the
+  caller's exception and wording, which names where in the value it sits.
 """
 
 from __future__ import annotations
@@ -15,7 +20,13 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["to_json"]
+__all__ = ["BIG_INT", "MAX_DEPTH", "jsonable", "to_json"]
+
+#: Nesting depth of lists and dicts that :func:`jsonable` accepts (JSON readers recurse).
+MAX_DEPTH = 100
+#: Integers from here on are refused by :func:`jsonable` (Python's int-to-text limit is
+#: about 4300 digits).
+BIG_INT = 10**4200
 
 
 def to_json(value: Any, *, nonfinite: str = "number", complex_as: str = "pair",
@@ -74,3 +85,133 @@ def to_json(value: Any, *, nonfinite: str = "number", complex_as: str = "pair",
         return repr(v) if other == "repr" else str(v)
 
     return conv(value)
+
+
+def _index(where: str, k: int) -> str:
+    return f"{where}[{k}]"
+
+
+def _key(where: str, k: str) -> str:
+    return f"{where}[{k!r}]"
+
+
+def jsonable(value: Any, where: str, refuse: Callable[[str, str, Any], Exception], *,
+             nonfinite: str = "number", complex_as: str = "refuse",
+             dtypes: str | None = "biuf", mappings: tuple[type, ...] = (dict,),
+             sequences: tuple[type, ...] = (list, tuple), paths: bool = True,
+             other: Callable[[Any, str], Any] | None = None,
+             index: Callable[[str, int], str] = _index,
+             key: Callable[[str, str], str] = _key) -> Any:
+    """``value`` as plain JSON data, or the caller's exception naming where it fails.
+
+    None, booleans and strings stay; numpy booleans, integers and floats become Python
+    ones; arrays become (nested) lists; tuples and the ``sequences`` become lists;
+    the ``mappings`` become dicts, whose keys must be strings.
+
+    Parameters
+    ----------
+    value : object
+    where : str
+        How messages name ``value`` (``"Simulation.stats"``, ``"simulate"``); the
+        parts inside it are named with ``index(where, k)`` and ``key(where, k)``.
+    refuse : callable
+        ``refuse(reason, where, offending) -> Exception`` builds the exception raised
+        for what cannot be converted; ``reason`` is ``"key"`` (``offending`` is the
+        key), ``"complex"`` (a numpy complex scalar), ``"dtype"`` (an array of another
+        kind than ``dtypes``), ``"circular"``, ``"deep"`` (nested more than
+        :data:`MAX_DEPTH`), ``"big integer"`` (beyond :data:`BIG_INT`) or ``"other"``.
+    nonfinite : {"number", "string"}
+        A NaN or infinite float stays a float, or becomes ``"nan"``, ``"inf"``,
+        ``"-inf"``.
+    complex_as : {"refuse", "tagged"}
+        A complex number is refused (a numpy one with reason ``"complex"``, a Python one
+        as ``"other"``), or becomes ``{"complex": [re, im]}``.
+    dtypes : str or None, default "biuf"
+        The array kinds accepted (``numpy.dtype.kind``); None: every kind, converted
+        element by element.
+    mappings, sequences : tuple of types
+    paths : bool
+        An ``os.PathLike`` becomes its path string (else it is ``"other"``).
+    other : callable, optional
+        ``other(value, where)``: what anything else becomes (it may raise); None:
+        refused as ``"other"``.
+    index, key : callable
+        Name the items of a sequence and the values of a mapping.
+
+    Returns
+    -------
+    object
+        JSON data: ``json.dumps`` writes it (with ``allow_nan=False`` too when
+        ``nonfinite="string"``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from tvof_control.utils.jsonio import jsonable
+    >>> def refuse(reason, where, v):
+    ...     return ValueError(f"{where}: {reason} {v!r}")
+    >>> jsonable({"a": np.arange(2), "b": (np.float32(0.5), np.inf)}, "stats", refuse)
+    {'a': [0, 1], 'b': [0.5, inf]}
+    >>> jsonable([np.nan, 1 + 2j], "grid", refuse, nonfinite="string", complex_as="tagged")
+    ['nan', {'complex': [1.0, 2.0]}]
+    >>> jsonable({"run": {1: 2}}, "stats", refuse)
+    Traceback (most recent call last):
+    ...
+    ValueError: stats['run']: key 1
+    """
+    containers = sequences + mappings
+    tagged = complex_as == "tagged"
+    string = nonfinite == "string"
+
+    def conv(v: Any, where: str, inside: tuple[int, ...]) -> Any:
+        if v is None or isinstance(v, (bool, str)):
+            return v
+        if isinstance(v, np.bool_):
+            return bool(v)
+        if isinstance(v, int):
+            if abs(v) >= BIG_INT:
+                raise refuse("big integer", where, v)
+            return int(v)
+        if isinstance(v, float):
+            x = float(v)
+            return str(x) if string and not math.isfinite(x) else x
+        if tagged and isinstance(v, (complex, np.complexfloating)):
+            z = complex(v)
+            return {"complex": [conv(z.real, where, inside), conv(z.imag, where, inside)]}
+        if isinstance(v, np.generic):
+            if np.iscomplexobj(v):
+                raise refuse("complex", where, v)
+            item = v.item()
+            if isinstance(item, np.floating):  # longdouble: no Python type holds it exactly
+                item = float(item)
+            if item is None or isinstance(item, (bool, int, float, str)):
+                return conv(item, where, inside)
+            # a datetime64, bytes_, void, ...: what follows refuses it by its numpy type
+        if isinstance(v, containers):
+            if id(v) in inside:
+                raise refuse("circular", where, v)
+            if len(inside) >= MAX_DEPTH:
+                raise refuse("deep", where, v)
+            inside = (*inside, id(v))
+        if isinstance(v, np.ndarray):
+            if dtypes is not None and v.dtype.kind not in dtypes:
+                raise refuse("dtype", where, v)
+            if v.ndim == 0:
+                return conv(v.item(), where, inside)
+            return [conv(x, where, inside) for x in v.tolist()]
+        if isinstance(v, sequences):
+            return [conv(x, index(where, k), inside) for k, x in enumerate(v)]
+        if isinstance(v, mappings):
+            out = {}
+            for k, x in v.items():
+                if not isinstance(k, str):
+                    raise refuse("key", where, k)
+                out[k] = conv(x, key(where, k), inside)
+            return out
+        if paths and isinstance(v, os.PathLike):
+            return os.fspath(v)
+        if other is not None:
+            return other(v, where)
+        raise refuse("other", where, v)
+
+    return conv(value, where, ())
