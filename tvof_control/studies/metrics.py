@@ -52,6 +52,7 @@ import numpy as np
 from ..errors import GainError
 from ..simulation import simulate
 from ..spectral import observer_spectral_abscissa
+from ..synthesis import deferred
 from .errors import StudyError
 
 __all__ = ["METRICS", "Metric", "PointContext", "describe_metrics", "study_metric"]
@@ -296,8 +297,7 @@ class PointContext:
         d = self.design.problem.delay
 
         def solve() -> float:
-            from .. import lmi
-
+            lmi = deferred.lmi()  # cvxpy loads only when a study certifies
             cert = lmi.certify_observer_gain(S, K1, lam, d.sigma, d.delta, method)
             return 1.0 if cert.feasible else 0.0
         key = ("certified", _fp(S), _fp(K1), lam, float(d.sigma), float(d.delta), method)

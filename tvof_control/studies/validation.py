@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from ..simulation import simulate as simulate_fn
+from ..synthesis import deferred
 from ..synthesis import design as design_fn
 from .errors import StudyError
 from .metrics import DEFAULT_OPTIONS
@@ -205,7 +206,6 @@ def check_options(simulate: Mapping[str, Any], design: Mapping[str, Any],
                   certify: Mapping[str, Any], metric_options: Mapping[str, Any],
                   metrics: Iterable[Any]) -> None:
     """Keywords and values of ``simulate``, ``design``, ``certify``, ``metric_options``."""
-    from ..lmi.blocks import METHODS
     allowed, _ = _keywords(simulate_fn, ("design", "x0", "z0", "zeta0"))
     unknown = sorted(set(simulate) - allowed)
     if unknown:
@@ -219,6 +219,7 @@ def check_options(simulate: Mapping[str, Any], design: Mapping[str, Any],
         raise StudyError(f"unknown design option(s) {unknown}; tvof_control.design accepts "
                          f"{sorted(allowed)}")
     method = certify.get("method", "wirtinger")
+    METHODS = deferred.lmi().blocks.METHODS  # numpy-only, but the package loads cvxpy
     if method not in METHODS:
         raise StudyError(f"unknown certification method certify['method'] = {method!r}; "
                          f"choose one of {METHODS}")

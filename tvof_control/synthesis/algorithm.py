@@ -40,6 +40,7 @@ from ..errors import (
     UnusedOptionWarning,
 )
 from ..model.problem import TVOFProblem
+from . import deferred
 from . import options as _options
 from .display import design_html, design_latex
 from .feasibility import (
@@ -183,8 +184,7 @@ def observer_stability(S: np.ndarray, K1: np.ndarray, lambda_range: tuple[float,
     K1 does NOT stabilize the observer even without delay: max Re eig(S - lambda K1) = 1 at lambda
     = 2
     """
-    from ..spectral import UnstableAtZeroDelayError, observer_delay_margin
-
+    spec = deferred.spectral()
     S, K1 = np.asarray(S, float), np.asarray(K1, float)
     lo, hi = (float(v) for v in lambda_range)
     lams = np.linspace(lo, hi, 41)
@@ -195,8 +195,8 @@ def observer_stability(S: np.ndarray, K1: np.ndarray, lambda_range: tuple[float,
     if worst >= 0:
         return ObserverStability(False, worst, lam_w, 0.0, lam_w, float(sigma))
     try:
-        margin, lam = observer_delay_margin(S, K1, (lo, hi))
-    except UnstableAtZeroDelayError:  # a lambda between grid points, unstable without delay
+        margin, lam = spec.observer_delay_margin(S, K1, (lo, hi))
+    except spec.UnstableAtZeroDelayError:  # a lambda between grid points, unstable without delay
         return ObserverStability(False, 0.0, lam_w, 0.0, lam_w, float(sigma))
     return ObserverStability(bool(margin > sigma), worst, lam_w, float(margin), float(lam),
                              float(sigma))
@@ -477,8 +477,7 @@ class Design:
                             "problem class; on a directed or per-link delay problem use "
                             "tvof_control.network_lmi.certify_network (design.certificate "
                             "holds the network certificate)")
-        from .. import lmi
-
+        lmi = deferred.lmi()
         tol = lmi.core.check_tol(tol)
         margin = self.delay_margin[0]
         cap = margin if np.isfinite(margin) and margin > 0 else None
@@ -518,8 +517,7 @@ class Design:
         LMIOptionError
             A bad ``tol``, an unknown method or order.
         """
-        from ..lmi.core import check_tol
-
+        check_tol = deferred.lmi().core.check_tol
         if self.is_network:
             raise GainError("delay_report compares the eigenvalue-range LMIs of the paper's "
                             "problem class; on a directed or per-link delay problem see "
@@ -532,8 +530,7 @@ class Design:
             cert[m] = self.certified_delay(name, tol=tol, order=int(order) if order else None)
         brk = None
         if bracket and cert and np.isfinite(margin) and margin > 0:
-            from ..bracket import delay_bracket
-
+            delay_bracket = deferred.bracket().delay_bracket
             best = max(cert, key=lambda k: cert[k])
             # a quick search (two families, no reduced heights); delay_bracket() does more
             b = delay_bracket(self.problem.S, self.K1, self.lambda_range,
@@ -973,8 +970,7 @@ def _observer_K1(pr: TVOFProblem, opt: _options.Options) -> tuple[Any, Any]:
     if opt.K1 is None:
         return None, None
     if isinstance(opt.K1, str):
-        from .. import lmi  # cvxpy is imported only when an LMI is asked for
-
+        lmi = deferred.lmi()  # cvxpy is imported only when an LMI is asked for
         K1m, certificate = lmi.observer_gain(pr.S, pr.lambda_range, pr.delay.sigma,
                                              pr.delay.delta, **opt.lmi_options)
         return _readonly(K1m), certificate
@@ -1060,8 +1056,7 @@ def _network_K1(pr: TVOFProblem, K1: Any, net_opts: dict[str, Any]) -> tuple[Any
     """Step 4 at network level: (K1, NetworkCertificate or None, NetworkStability)."""
     from threadpoolctl import threadpool_limits
 
-    from .. import network_lmi as nl
-
+    nl = deferred.lmi()  # the network LMI and roots (tvof_control.lmi.network)
     with threadpool_limits(1, user_api="blas"):  # small dense blocks: threads only contend
         return _network_K1_run(nl, pr, K1, net_opts)
 

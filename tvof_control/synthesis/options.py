@@ -22,6 +22,7 @@ import numpy as np
 
 from ..errors import GainError, LMIOptionError, ShapeError
 from ..model.agents import agent_label, agent_numbers
+from . import deferred
 
 # Internal-but-public (io.scenario uses it): no __all__, so none of this is user API.
 
@@ -216,9 +217,7 @@ def lmi_option_names() -> tuple[str, ...]:
     """The keyword options of :func:`tvof_control.lmi.observer_gain` (imports cvxpy)."""
     import inspect
 
-    from .. import lmi
-
-    params = inspect.signature(lmi.observer_gain).parameters
+    params = inspect.signature(deferred.lmi().observer_gain).parameters
     return tuple(list(params)[4:])  # after S, lambda_range, sigma, delta
 
 
@@ -226,9 +225,8 @@ def check_network_structure(structure: Any, name: str = "lmi_options['structure'
     """``lmi_options["structure"]``: "auto", one of the network LMI's structures or a
     non-empty sequence of them (LMIOptionError otherwise, before any work). ``name``: how
     the message calls the option (a scenario file gives its key, ``design.lmi.structure``)."""
-    from ..lmi.options import check_structure  # cvxpy loads only when an LMI is asked for
-
-    return check_structure(structure, name)
+    # cvxpy loads only when an LMI is asked for
+    return deferred.lmi().options.check_structure(structure, name)
 
 
 def network_only_message(only: Sequence[str], name: str = "lmi_options") -> str:
@@ -287,8 +285,7 @@ def _lmi_options(v: Any) -> dict[str, Any]:
     """``lmi_options`` (a dict or an LMIOptions) as the given options, each checked."""
     if v is None or (isinstance(v, Mapping) and not v):
         return {}
-    from ..lmi.options import LMIOptions  # cvxpy loads only when LMI options are given
-
+    LMIOptions = deferred.lmi().LMIOptions  # cvxpy loads only when LMI options are given
     if not isinstance(v, (Mapping, LMIOptions)):
         raise LMIOptionError(f"lmi_options must be a dict of keyword options of "
                        f"tvof_control.lmi.observer_gain (e.g. {{'method': 'wirtinger'}}) or "
