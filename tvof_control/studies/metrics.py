@@ -297,7 +297,7 @@ class PointContext:
         d = self.design.problem.delay
 
         def solve() -> float:
-            lmi = deferred.lmi()  # cvxpy loads only when a study certifies
+            lmi = deferred.load_lmi()  # cvxpy loads only when a study certifies
             cert = lmi.certify_observer_gain(S, K1, lam, d.sigma, d.delta, method)
             return 1.0 if cert.feasible else 0.0
         key = ("certified", _fp(S), _fp(K1), lam, float(d.sigma), float(d.delta), method)

@@ -219,7 +219,7 @@ def check_options(simulate: Mapping[str, Any], design: Mapping[str, Any],
         raise StudyError(f"unknown design option(s) {unknown}; tvof_control.design accepts "
                          f"{sorted(allowed)}")
     method = certify.get("method", "wirtinger")
-    METHODS = deferred.lmi().blocks.METHODS  # numpy-only, but the package loads cvxpy
+    METHODS = deferred.load_lmi().blocks.METHODS  # numpy-only, but the package loads cvxpy
     if method not in METHODS:
         raise StudyError(f"unknown certification method certify['method'] = {method!r}; "
                          f"choose one of {METHODS}")

@@ -184,7 +184,7 @@ def observer_stability(S: np.ndarray, K1: np.ndarray, lambda_range: tuple[float,
     K1 does NOT stabilize the observer even without delay: max Re eig(S - lambda K1) = 1 at lambda
     = 2
     """
-    spec = deferred.spectral()
+    spec = deferred.load_spectral()
     S, K1 = np.asarray(S, float), np.asarray(K1, float)
     lo, hi = (float(v) for v in lambda_range)
     lams = np.linspace(lo, hi, 41)
@@ -477,7 +477,7 @@ class Design:
                             "problem class; on a directed or per-link delay problem use "
                             "tvof_control.network_lmi.certify_network (design.certificate "
                             "holds the network certificate)")
-        lmi = deferred.lmi()
+        lmi = deferred.load_lmi()
         tol = lmi.core.check_tol(tol)
         margin = self.delay_margin[0]
         cap = margin if np.isfinite(margin) and margin > 0 else None
@@ -517,7 +517,7 @@ class Design:
         LMIOptionError
             A bad ``tol``, an unknown method or order.
         """
-        check_tol = deferred.lmi().core.check_tol
+        check_tol = deferred.load_lmi().core.check_tol
         if self.is_network:
             raise GainError("delay_report compares the eigenvalue-range LMIs of the paper's "
                             "problem class; on a directed or per-link delay problem see "
@@ -530,7 +530,7 @@ class Design:
             cert[m] = self.certified_delay(name, tol=tol, order=int(order) if order else None)
         brk = None
         if bracket and cert and np.isfinite(margin) and margin > 0:
-            delay_bracket = deferred.bracket().delay_bracket
+            delay_bracket = deferred.load_bracket().delay_bracket
             best = max(cert, key=lambda k: cert[k])
             # a quick search (two families, no reduced heights); delay_bracket() does more
             b = delay_bracket(self.problem.S, self.K1, self.lambda_range,
@@ -970,7 +970,7 @@ def _observer_K1(pr: TVOFProblem, opt: _options.Options) -> tuple[Any, Any]:
     if opt.K1 is None:
         return None, None
     if isinstance(opt.K1, str):
-        lmi = deferred.lmi()  # cvxpy is imported only when an LMI is asked for
+        lmi = deferred.load_lmi()  # cvxpy is imported only when an LMI is asked for
         K1m, certificate = lmi.observer_gain(pr.S, pr.lambda_range, pr.delay.sigma,
                                              pr.delay.delta, **opt.lmi_options)
         return _readonly(K1m), certificate
@@ -1056,7 +1056,7 @@ def _network_K1(pr: TVOFProblem, K1: Any, net_opts: dict[str, Any]) -> tuple[Any
     """Step 4 at network level: (K1, NetworkCertificate or None, NetworkStability)."""
     from threadpoolctl import threadpool_limits
 
-    nl = deferred.lmi()  # the network LMI and roots (tvof_control.lmi.network)
+    nl = deferred.load_lmi()  # the network LMI and roots (tvof_control.lmi.network)
     with threadpool_limits(1, user_api="blas"):  # small dense blocks: threads only contend
         return _network_K1_run(nl, pr, K1, net_opts)
 

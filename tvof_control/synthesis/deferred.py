@@ -9,17 +9,18 @@ no LMI, so they load on first use, here and nowhere else in the package's lower 
 the modules of :mod:`tvof_control.synthesis` (and the studies' metrics) import at module
 top and reach the three stages through these functions.
 
-This is an internal module (not user API): a function returns the loaded module.
+This is an internal module (not user API): each function returns the loaded module.
 """
 
 from __future__ import annotations
 
 from types import ModuleType
 
-__all__ = ["bracket", "lmi", "spectral"]
+# Internal to the package (used by synthesis and studies, not user API).
+__all__: list[str] = []
 
 
-def lmi() -> ModuleType:
+def load_lmi() -> ModuleType:
     """:mod:`tvof_control.lmi` (the solver front-ends, the options, the certificates);
     imports cvxpy on first use."""
     from .. import lmi as module
@@ -27,16 +28,16 @@ def lmi() -> ModuleType:
     return module
 
 
-def spectral() -> ModuleType:
+def load_spectral() -> ModuleType:
     """:mod:`tvof_control.spectral` (characteristic roots and exact delay margins)."""
     from .. import spectral as module
 
     return module
 
 
-def bracket() -> ModuleType:
-    """:mod:`tvof_control.analysis.bracket` (the delay bracket); loads :func:`lmi` and
-    :func:`spectral` too."""
+def load_bracket() -> ModuleType:
+    """:mod:`tvof_control.analysis.bracket` (the delay bracket); loads :func:`load_lmi` and
+    :func:`load_spectral` too."""
     from ..analysis import bracket as module
 
     return module

@@ -217,7 +217,7 @@ def lmi_option_names() -> tuple[str, ...]:
     """The keyword options of :func:`tvof_control.lmi.observer_gain` (imports cvxpy)."""
     import inspect
 
-    params = inspect.signature(deferred.lmi().observer_gain).parameters
+    params = inspect.signature(deferred.load_lmi().observer_gain).parameters
     return tuple(list(params)[4:])  # after S, lambda_range, sigma, delta
 
 
@@ -226,7 +226,7 @@ def check_network_structure(structure: Any, name: str = "lmi_options['structure'
     non-empty sequence of them (LMIOptionError otherwise, before any work). ``name``: how
     the message calls the option (a scenario file gives its key, ``design.lmi.structure``)."""
     # cvxpy loads only when an LMI is asked for
-    return deferred.lmi().options.check_structure(structure, name)
+    return deferred.load_lmi().options.check_structure(structure, name)
 
 
 def network_only_message(only: Sequence[str], name: str = "lmi_options") -> str:
@@ -285,7 +285,7 @@ def _lmi_options(v: Any) -> dict[str, Any]:
     """``lmi_options`` (a dict or an LMIOptions) as the given options, each checked."""
     if v is None or (isinstance(v, Mapping) and not v):
         return {}
-    LMIOptions = deferred.lmi().LMIOptions  # cvxpy loads only when LMI options are given
+    LMIOptions = deferred.load_lmi().LMIOptions  # cvxpy loads only when LMI options are given
     if not isinstance(v, (Mapping, LMIOptions)):
         raise LMIOptionError(f"lmi_options must be a dict of keyword options of "
                        f"tvof_control.lmi.observer_gain (e.g. {{'method': 'wirtinger'}}) or "

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["BIG_INT", "MAX_DEPTH", "jsonable", "to_json"]
+__all__ = ["jsonable", "to_json"]
 
 #: Nesting depth of lists and dicts that :func:`jsonable` accepts (JSON readers recurse).
 MAX_DEPTH = 100
@@ -119,7 +119,7 @@ def jsonable(value: Any, where: str, refuse: Callable[[str, str, Any], Exception
         for what cannot be converted; ``reason`` is ``"key"`` (``offending`` is the
         key), ``"complex"`` (a numpy complex scalar), ``"dtype"`` (an array of another
         kind than ``dtypes``), ``"circular"``, ``"deep"`` (nested more than
-        :data:`MAX_DEPTH`), ``"big integer"`` (beyond :data:`BIG_INT`) or ``"other"``.
+        ``MAX_DEPTH``), ``"big integer"`` (beyond ``BIG_INT``) or ``"other"``.
     nonfinite : {"number", "string"}
         A NaN or infinite float stays a float, or becomes ``"nan"``, ``"inf"``,
         ``"-inf"``.
