@@ -17,6 +17,7 @@ import json
 from collections.abc import Mapping
 from typing import Any
 
+from ..io.files import describe_path
 from ..utils.jsonio import MAX_DEPTH
 from ..utils.jsonio import jsonable as json_data
 from .errors import StudyError
@@ -33,8 +34,8 @@ def _refuse(reason: str, where: str, value: Any) -> StudyError:
         return StudyError(f"{where} contains itself (a circular reference); a study "
                           "definition must be data")
     if reason == "deep":
-        return StudyError(f"{where} is nested more than {MAX_DEPTH} lists or dicts deep; a "
-                          "study definition must be data")
+        return StudyError(f"{describe_path(where)} is nested more than {MAX_DEPTH} lists or "
+                          "dicts deep; a study definition must be data")
     if reason == "big integer":
         return StudyError(f"{where}: an integer of more than 4200 digits cannot be written as "
                           "JSON; a study definition must be data")
