@@ -45,7 +45,6 @@ from __future__ import annotations
 import html
 import json
 import os
-import secrets
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -54,6 +53,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..errors import CertificateError, LMIError, LMIOptionError, TVOFError  # noqa: F401 - re-exported
+from ..io.files import atomic_write
 from ..utils.jsonio import to_json
 from . import timevarying as _tv
 from .blocks import (
@@ -406,32 +406,12 @@ class Certificate:
         Raises
         ------
         CertificateError
-            ``path`` is a folder, or its folder does not exist.
+            ``path`` is a folder, its folder does not exist, or the file system refuses
+            the write (the message names the file).
         """
-        p = _npz_path(path)
-        if p.is_dir():
-            raise CertificateError(f"{p} is a folder; give a file name for the certificate")
-        if not p.parent.is_dir():
-            raise CertificateError(f"folder {p.parent} does not exist")
         arrays = {f"matrix/{k}": np.asarray(v, dtype=float) for k, v in self.matrices.items()}
         arrays.update({f"system/{k}": v for k, v in _system_arrays(self.system).items()})
-        meta = json.dumps(self.to_dict(), allow_nan=True, sort_keys=True)
-        arrays["metadata"] = np.frombuffer(meta.encode("utf-8"), dtype=np.uint8)
-        # created 0o666 less the user's umask, as any file the user makes (not mkstemp's 0600)
-        tmp = str(p.parent / f".{p.name}.{secrets.token_hex(6)}.tmp")
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0),
-                     0o666)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, **arrays)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, p)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-        return p
+        return write_certificate_archive(path, arrays, self.to_dict())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Certificate:
@@ -549,6 +529,31 @@ def _system_arrays(system: dict[str, Any]) -> dict[str, np.ndarray]:
 def _npz_path(path: str | os.PathLike) -> Path:
     p = Path(path)
     return p if p.suffix == ".npz" or p.is_dir() else p.with_name(p.name + ".npz")
+
+
+def write_certificate_archive(path: str | os.PathLike, arrays: dict[str, np.ndarray],
+                              meta: dict[str, Any]) -> Path:
+    """Write ``arrays`` and ``meta`` (as the UTF-8 JSON member ``metadata``) to ``path``
+    (``.npz`` appended if missing), atomically and without pickles; the one writer of
+    the paper-class and the network certificates. Returns the file written.
+
+    Raises
+    ------
+    CertificateError
+        ``path`` is a folder, its folder does not exist, or the file system refuses the
+        write (the message names the file).
+    """
+    p = _npz_path(path)
+    if p.is_dir():
+        raise CertificateError(f"{p} is a folder; give a file name for the certificate")
+    if not p.parent.is_dir():
+        raise CertificateError(f"folder {p.parent} does not exist")
+    text = json.dumps(meta, allow_nan=True, sort_keys=True)
+    members = {**arrays, "metadata": np.frombuffer(text.encode("utf-8"), dtype=np.uint8)}
+    # created 0o666 less the user's umask, as any file the user makes (not mkstemp's 0600)
+    atomic_write(p, lambda fh: np.savez(fh, **members), error=CertificateError,
+                 what="the certificate file")
+    return p
 
 
 def finite_square(M: Any, name: str, n: int | None = None,

@@ -249,8 +249,12 @@ def parse_metadata(raw: bytes, where: str) -> dict[str, Any]:
     return meta
 
 
-def read_certificate_archive(path: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def read_certificate_archive(path: Any, what: str = "certificate file (.npz written by "
+                             "Certificate.save)") -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """The arrays and the metadata of a certificate ``.npz``, every limit checked first.
+
+    ``what`` names the kind of file in the messages (the network certificate's reader
+    passes its own).
 
     Returns
     -------
@@ -267,7 +271,6 @@ def read_certificate_archive(path: Any) -> tuple[dict[str, np.ndarray], dict[str
         (pickled), string or complex dtype, a damaged member, or bad metadata.
     """
     where = describe_path(path)
-    what = "certificate file (.npz written by Certificate.save)"
     with open_regular_file(path, error=CertificateError, what=what) as f:
         size = os.fstat(f.fileno()).st_size
         if size > MAX_FILE_BYTES:

@@ -15,9 +15,7 @@ LMI in numpy from those matrices (the algebra of
 
 from __future__ import annotations
 
-import json
 import os
-import secrets
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +23,8 @@ import numpy as np
 
 from ..errors import CertificateError
 from ..utils.jsonio import to_json
-from .certificate import Verification, verification_of
+from .certificate import Verification, _npz_path, verification_of, write_certificate_archive
+from .certificate_checks import read_certificate_archive
 from .network_blocks import _active_groups, _phi, _positivity
 
 # The validation helpers below are internal to this package (used by its modules,
@@ -34,11 +33,6 @@ __all__ = []
 
 _FORMAT = "tvof_control.network_certificate"
 _FORMAT_VERSION = 1
-
-
-def _npz(path: str | os.PathLike) -> Path:
-    p = Path(path)
-    return p if p.suffix == ".npz" or p.is_dir() else p.with_name(p.name + ".npz")
 
 
 def network_blocks_numpy(method: str, S: np.ndarray, K1: np.ndarray, Ls: np.ndarray,
@@ -132,50 +126,26 @@ def network_metadata(cert: Any) -> dict[str, Any]:
 
 def save_network_certificate(cert: Any, path: str | os.PathLike) -> Path:
     """Write ``cert`` to ``path`` (``.npz`` appended if missing), atomically, no pickles."""
-    p = _npz(path)
-    if p.is_dir():
-        raise CertificateError(f"{p} is a folder; give a file name for the certificate")
-    if not p.parent.is_dir():
-        raise CertificateError(f"folder {p.parent} does not exist")
     arrays = {f"matrix/{k}": np.asarray(v, dtype=float) for k, v in cert.matrices.items()}
     for k in ("S", "K1", "groups"):
         if getattr(cert, k) is not None:
             arrays[f"system/{k}"] = np.asarray(getattr(cert, k), dtype=float)
     if cert.exact_points is not None and np.size(cert.exact_points):
         arrays["exact_points"] = np.asarray(cert.exact_points, dtype=float)
-    meta = json.dumps(network_metadata(cert), allow_nan=True, sort_keys=True)
-    arrays["metadata"] = np.frombuffer(meta.encode("utf-8"), dtype=np.uint8)
-    tmp = str(p.parent / f".{p.name}.{secrets.token_hex(6)}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return p
+    return write_certificate_archive(path, arrays, network_metadata(cert))
 
 
 def load_network_certificate(cls: type, path: str | os.PathLike) -> Any:
     """Read a file written by :func:`save_network_certificate` into ``cls``."""
     p = Path(path)
     if not p.exists() and p.suffix != ".npz":
-        p = _npz(path)
+        p = _npz_path(path)
     if not p.is_file():
         raise CertificateError(f"no network certificate file at {p}")
-    try:
-        with np.load(p, allow_pickle=False) as z:
-            data = {k: np.array(z[k]) for k in z.files}
-    except Exception as exc:  # BadZipFile, OSError, ValueError (pickled data), EOFError
-        raise CertificateError(f"{p} is not a certificate archive: {exc}") from exc
-    try:
-        meta = json.loads(data["metadata"].astype(np.uint8).tobytes().decode("utf-8"))
-    except (KeyError, ValueError, UnicodeDecodeError) as exc:
-        raise CertificateError(f"{p}: no readable metadata: {exc}") from exc
+    # the bounded reader of the paper-class certificate: file and member sizes, dtypes
+    # (no pickles) and the metadata's depth are checked before anything is allocated
+    data, meta = read_certificate_archive(
+        p, what="network certificate file (.npz written by NetworkCertificate.save)")
     if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
         raise CertificateError(f"{p}: not a {_FORMAT} file")
     if meta.get("version") != _FORMAT_VERSION:

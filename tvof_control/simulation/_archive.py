@@ -30,7 +30,7 @@ import numpy as np
 from ..errors import SimulationError
 from ..io.files import atomic_write, describe_path, open_regular_file
 from ..model.naming import ProblemInfo
-from ..utils.jsonio import MAX_DEPTH
+from ..utils.jsonio import MAX_DEPTH, refusal
 from ..utils.jsonio import jsonable as json_data
 
 __all__ = ["save_simulation", "load_simulation", "FORMAT", "jsonable"]
@@ -51,30 +51,22 @@ _SMALL = 1 << 24
 _META_CHARS = 10_000_000
 
 
-def _refuse(reason: str, where: str, value: Any) -> SimulationError:
-    """The archive's wording of :func:`tvof_control.utils.jsonio.jsonable`'s refusals."""
-    if reason == "big integer":
-        return SimulationError(f"{where} is an integer of more than 4200 digits, which cannot "
-                               "be saved")
-    if reason == "complex":
-        return SimulationError(f"{where} is the complex number {value!r}, which cannot be "
-                               "saved; store its real and imaginary parts")
-    if reason == "circular":
-        return SimulationError(f"{where} contains itself (a circular reference), which "
-                               "cannot be saved")
-    if reason == "deep":
-        return SimulationError(f"{describe_path(where)} is nested more than {MAX_DEPTH} "
-                               "lists or dicts deep, which cannot be saved")
-    if reason == "dtype":
-        return SimulationError(f"{where} is an array of dtype {value.dtype}, which cannot be "
-                               "saved as JSON (numbers only)")
-    if reason == "key":
-        return SimulationError(f"{where} has the key {value!r} of type {type(value).__name__}; "
-                               "only string keys can be saved")
-    return SimulationError(
-        f"{where} is a {type(value).__name__} ({describe_path(repr(value), 60)}), which cannot "
-        "be saved: only numbers, strings, booleans, None, numpy scalars and arrays, and lists "
-        "and dicts of them can")
+# The archive's wording of the refusals of tvof_control.utils.jsonio.jsonable.
+_refuse = refusal(SimulationError, {
+    "big integer": "{where} is an integer of more than 4200 digits, which cannot be saved",
+    "complex": "{where} is the complex number {value!r}, which cannot be saved; store its "
+               "real and imaginary parts",
+    "circular": "{where} contains itself (a circular reference), which cannot be saved",
+    "deep": lambda where, value: (f"{describe_path(where)} is nested more than {MAX_DEPTH} "
+                                  "lists or dicts deep, which cannot be saved"),
+    "dtype": "{where} is an array of dtype {value.dtype}, which cannot be saved as JSON "
+             "(numbers only)",
+    "key": "{where} has the key {value!r} of type {kind}; only string keys can be saved",
+    "other": lambda where, value: (
+        f"{where} is a {type(value).__name__} ({describe_path(repr(value), 60)}), which "
+        "cannot be saved: only numbers, strings, booleans, None, numpy scalars and arrays, "
+        "and lists and dicts of them can"),
+})
 
 
 def jsonable(value: Any, where: str) -> Any:

@@ -18,30 +18,25 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..io.files import describe_path
-from ..utils.jsonio import MAX_DEPTH
+from ..utils.jsonio import MAX_DEPTH, refusal
 from ..utils.jsonio import jsonable as json_data
 from .errors import StudyError
 
 __all__ = ["callable_identity", "canonical_json", "definition_hash", "jsonable"]
 
 
-def _refuse(reason: str, where: str, value: Any) -> StudyError:
-    """The study definition's wording of :func:`tvof_control.utils.jsonio.jsonable`'s
-    refusals."""
-    if reason == "key":
-        return StudyError(f"{where}: mapping keys must be strings, got {value!r}")
-    if reason == "circular":
-        return StudyError(f"{where} contains itself (a circular reference); a study "
-                          "definition must be data")
-    if reason == "deep":
-        return StudyError(f"{describe_path(where)} is nested more than {MAX_DEPTH} lists or "
-                          "dicts deep; a study definition must be data")
-    if reason == "big integer":
-        return StudyError(f"{where}: an integer of more than 4200 digits cannot be written as "
-                          "JSON; a study definition must be data")
-    return StudyError(f"{where}: {type(value).__name__} {value!r:.60} is not plain data "
-                      "(numbers, strings, booleans, lists, dicts); a study definition must be "
-                      "data")
+# The study definition's wording of the refusals of tvof_control.utils.jsonio.jsonable.
+_refuse = refusal(StudyError, {
+    "key": "{where}: mapping keys must be strings, got {value!r}",
+    "circular": "{where} contains itself (a circular reference); a study definition must be "
+                "data",
+    "deep": lambda where, value: (f"{describe_path(where)} is nested more than {MAX_DEPTH} "
+                                  "lists or dicts deep; a study definition must be data"),
+    "big integer": "{where}: an integer of more than 4200 digits cannot be written as JSON; "
+                   "a study definition must be data",
+    "other": "{where}: {kind} {value!r:.60} is not plain data (numbers, strings, booleans, "
+             "lists, dicts); a study definition must be data",
+})
 
 
 def _identity(v: Any, where: str) -> Any:

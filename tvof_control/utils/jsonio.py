@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
 
-__all__ = ["jsonable", "to_json"]
+__all__ = ["jsonable", "refusal", "to_json"]
 
 #: Nesting depth of lists and dicts that :func:`jsonable` accepts (JSON readers recurse).
 MAX_DEPTH = 100
@@ -85,6 +85,43 @@ def to_json(value: Any, *, nonfinite: str = "number", complex_as: str = "pair",
         return repr(v) if other == "repr" else str(v)
 
     return conv(value)
+
+
+def refusal(error: Callable[[str], Exception],
+            messages: Mapping[str, str | Callable[[str, Any], str]]
+            ) -> Callable[[str, str, Any], Exception]:
+    """The ``refuse`` argument of :func:`jsonable` from a caller's wording.
+
+    Parameters
+    ----------
+    error : callable
+        Builds the exception from the message (an exception class).
+    messages : mapping
+        For each reason (``"other"`` is required: it words the reasons not given), a
+        format string with the fields ``where``, ``value`` and ``kind`` (the type name
+        of ``value``), or a function ``(where, value) -> str``.
+
+    Examples
+    --------
+    >>> from tvof_control.utils.jsonio import jsonable, refusal
+    >>> refuse = refusal(ValueError, {"key": "{where}: key {value!r} is not a string",
+    ...                               "other": "{where}: {kind} is not data"})
+    >>> jsonable({"a": [1, {2: 3}]}, "options", refuse)
+    Traceback (most recent call last):
+    ...
+    ValueError: options['a'][1]: key 2 is not a string
+    >>> jsonable({"a": {1, 2}}, "options", refuse)
+    Traceback (most recent call last):
+    ...
+    ValueError: options['a']: set is not data
+    """
+    def refuse(reason: str, where: str, value: Any) -> Exception:
+        msg = messages.get(reason, messages["other"])
+        if callable(msg):
+            return error(msg(where, value))
+        return error(msg.format(where=where, value=value, kind=type(value).__name__))
+
+    return refuse
 
 
 def _index(where: str, k: int) -> str:
