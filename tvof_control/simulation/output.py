@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import SimulationError
+from ._archive import jsonable
+from .results import Simulation
 
 __all__ = ["ZarrOutput"]
 
@@ -79,8 +81,6 @@ class StreamSink:
 
 def last_sample(sim: Any) -> Any:
     """The last sample of a Simulation, copied, as a Simulation of one sample."""
-    from .results import Simulation
-
     sl = slice(-1, None)
     cp = lambda v: np.array(v[sl])  # noqa: E731
     return Simulation(
@@ -166,16 +166,12 @@ class ZarrOutput:
             g[k][pos:pos + n] = v
 
     def _close(self, stats: dict[str, Any]) -> None:
-        from ._archive import jsonable
-
         self._group.attrs["stats"] = jsonable(stats, "stats")
 
     @staticmethod
     def read(path: str | Path) -> Any:
         """Read a store written by a simulation back as a :class:`~.results.Simulation`."""
         import zarr
-
-        from .results import Simulation
 
         g = zarr.open_group(str(path), mode="r")
         n, m = list(g.attrs["n"]), list(g.attrs["m"])

@@ -10,7 +10,6 @@ its bounds, Ctrl-C) keeps what it computed: the exception carries ``.partial``.
 from __future__ import annotations
 
 import contextlib
-import math
 import numbers
 import warnings
 from collections.abc import Callable, Sequence
@@ -29,6 +28,11 @@ from ..errors import (
 )
 from ..model.agents import agent_label
 from ..model.naming import ProblemInfo
+from ..synthesis.algorithm import Design
+from ..utils.validate import real_number
+from . import kernels as _kernels
+from ._packed import compensation_gains
+from .cache import KernelCacheWarning, cache_dir
 from .closedloop import ClosedLoop, closed_loop
 from .communication import Communication
 from .integrators import (
@@ -247,18 +251,13 @@ def _number(value: Any, name: str, *, integer: bool = False, minimum: float = 0.
             strict: bool = True) -> float:
     """A real finite number above ``minimum`` (``>=`` when not ``strict``), else
     SimulationError naming the option; bool, complex and strings are refused."""
-    ok = isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_)
-    if ok and integer:
-        ok = float(value) == int(value) if math.isfinite(float(value)) else False
-    if ok:
-        v = float(value)
-        ok = math.isfinite(v) and (v > minimum if strict else v >= minimum)
-    if not ok:
-        what = "an integer" if integer else "a number"
-        cmp = ">" if strict else ">="
-        raise SimulationError(f"{name} must be {what} {cmp} {minimum:g} (finite), got "
-                              f"{value!r}")
-    return float(value)
+    what = "an integer" if integer else "a number"
+    text = (f"{name} must be {what} {'>' if strict else '>='} {minimum:g} (finite), got "
+            f"{value!r}")
+    return real_number(value, name, error=SimulationError, accept=(numbers.Real,),
+                       integer=integer, minimum=minimum, strict=strict,
+                       messages=dict.fromkeys(("type", "finite", "integer", "minimum"),
+                                              lambda v, x: text))
 
 
 def _times(cl: ClosedLoop, t_final: float, t_eval: Any) -> np.ndarray:
@@ -685,8 +684,7 @@ def simulate(design: Any, t_final: float, x0: Any, z0: Any, zeta0: Any = None, *
     _check_delays(cl, t_final)
     compile_time = 0.0
     if bk == "numba":
-        from .kernels import compile_time_once
-        compile_time = compile_time_once()
+        compile_time = _kernels.compile_time_once()
     sink = _sink(cl, te, output)
     show = bool(progress) if progress is not None else est.seconds > LONG_RUN
     return _execute(cl, t_final, (xs, z0a, zeta0a, te, pre), opts, bk, lim_steps, sink,
@@ -836,8 +834,6 @@ def _network_results(sim: Any, comm: Any, sink: Any) -> Any:
 
 
 def _is_design(obj: Any) -> bool:
-    from ..synthesis.algorithm import Design
-
     return isinstance(obj, Design)
 
 
@@ -896,13 +892,10 @@ def resolve_backend(backend: str) -> str:
         raise SimulationError(f"backend must be 'auto', 'numba' or 'numpy', got {backend!r}")
     if backend == "numpy":
         return "numpy"
-    from .kernels import available
-
-    if available():
+    if _kernels.available():
         return "numba"
     if backend == "numba":
-        from .kernels import kernels
-        kernels()  # raises ImportError with the reason
+        _kernels.kernels()  # raises ImportError with the reason
     return "numpy"
 
 
@@ -913,10 +906,7 @@ def _auto_backend(cl: ClosedLoop, t_final: float, opts: RK4 | Adaptive, samples:
     already loaded); else numpy for a run estimated below :data:`AUTO_NUMPY_SECONDS`
     with numpy, and numba with a :class:`~.cache.KernelCacheWarning` (a one-time
     compilation) above it."""
-    from .cache import KernelCacheWarning, cache_dir
-    from .kernels import kernels_cached
-
-    if kernels_cached():
+    if _kernels.kernels_cached():
         return "numba", est
     est_np = estimate_work(cl, t_final, opts, samples, "numpy", streaming)
     if (est_np.seconds < AUTO_NUMPY_SECONDS and est_np.steps <= lim_steps
@@ -1023,8 +1013,6 @@ def _output_types(cl: ClosedLoop) -> tuple[list[tuple[Any, ...]], np.ndarray, np
     cached = getattr(cl, "_output_types", None)
     if cached is not None:
         return cached
-    from ._packed import compensation_gains
-
     Gr = compensation_gains(cl.design)
     groups: dict[bytes, list[int]] = {}
     mats = []

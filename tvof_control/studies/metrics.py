@@ -51,6 +51,10 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import GainError
+from ..simulation import simulate
+from ..spectral import observer_spectral_abscissa
+from ..synthesis import deferred
 from .errors import StudyError
 
 __all__ = ["METRICS", "Metric", "PointContext", "describe_metrics", "study_metric"]
@@ -259,8 +263,6 @@ class PointContext:
     def simulation(self) -> Any:
         """The simulation of the point (``tvof_control.simulate`` with the study's options)."""
         def run() -> Any:
-            from ..simulation import simulate
-
             kw = {k: v for k, v in self.simulate_options.items() if k != "t_final"}
             sc = self.scenario
             comm = getattr(sc, "communication", None)
@@ -276,8 +278,6 @@ class PointContext:
     def _observer(self) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
         d = self.design
         if d.K1 is None:
-            from ..errors import GainError
-
             raise GainError("the design has no observer gain K1 (set K1 in the scenario)")
         if d.is_network:
             raise StudyError(
@@ -302,8 +302,7 @@ class PointContext:
         d = self.design.problem.delay
 
         def solve() -> float:
-            from .. import lmi
-
+            lmi = deferred.load_lmi()  # cvxpy loads only when a study certifies
             cert = lmi.certify_observer_gain(S, K1, lam, d.sigma, d.delta, method)
             return 1.0 if cert.feasible else 0.0
         key = ("certified", _fp(S), _fp(K1), lam, float(d.sigma), float(d.delta), method)
@@ -379,8 +378,6 @@ def _spectral_abscissa(ctx: PointContext) -> float:
     sigma = float(ctx.design.problem.delay.sigma)
 
     def run() -> float:
-        from ..spectral import observer_spectral_abscissa
-
         return float(observer_spectral_abscissa(S, K1, lam, [sigma]))
     return _memo(("spectral_abscissa", _fp(S), _fp(K1), lam, sigma), run)
 
@@ -399,8 +396,6 @@ def _delay_margin(ctx: PointContext) -> float:
     if not d.is_network:
         return float(d.delay_margin[0])
     if d.network is None:
-        from ..errors import GainError
-
         raise GainError("delay_margin: the design has no observer gain K1 (set K1 in the "
                         "scenario); the network margin needs one")
     theta = float(d.network_margin[0])

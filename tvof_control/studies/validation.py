@@ -41,7 +41,11 @@ from typing import Any
 
 import numpy as np
 
+from ..simulation import simulate as simulate_fn
+from ..synthesis import deferred
+from ..synthesis import design as design_fn
 from .errors import StudyError
+from .metrics import DEFAULT_OPTIONS
 
 # The validation helpers below are internal to this package (used by its modules,
 # documented in their docstrings, not part of the user API).
@@ -202,10 +206,6 @@ def check_options(simulate: Mapping[str, Any], design: Mapping[str, Any],
                   certify: Mapping[str, Any], metric_options: Mapping[str, Any],
                   metrics: Iterable[Any]) -> None:
     """Keywords and values of ``simulate``, ``design``, ``certify``, ``metric_options``."""
-    from ..lmi.blocks import METHODS
-    from ..simulation import simulate as simulate_fn
-    from ..synthesis import design as design_fn
-
     allowed, _ = _keywords(simulate_fn, ("design", "x0", "z0", "zeta0"))
     unknown = sorted(set(simulate) - allowed)
     if unknown:
@@ -219,13 +219,12 @@ def check_options(simulate: Mapping[str, Any], design: Mapping[str, Any],
         raise StudyError(f"unknown design option(s) {unknown}; tvof_control.design accepts "
                          f"{sorted(allowed)}")
     method = certify.get("method", "wirtinger")
+    METHODS = deferred.load_lmi().blocks.METHODS  # numpy-only, but the package loads cvxpy
     if method not in METHODS:
         raise StudyError(f"unknown certification method certify['method'] = {method!r}; "
                          f"choose one of {METHODS}")
     if "tol" in certify:
         _finite_positive(certify["tol"], "certify['tol']")
-    from .metrics import DEFAULT_OPTIONS
-
     metrics = list(metrics)
     names = {m.name for m in metrics}
     timed = [m.name for m in metrics if tuple(m.dims[:1]) == ("time",)]
