@@ -19,8 +19,8 @@ DEFERRED = {
     "synthesis.deferred": {"load_lmi", "load_spectral", "load_bracket"},  # cvxpy, spectral
     "simulation.kernels": {"kernels"},                   # the numba kernels on first use
     "simulation.results": {"plot"},                      # Simulation.plot()
-    "studies": {"__getattr__"},                          # lazy re-exports of the study plots
-    "studies.cli": {"_draw"},                            # the study command's figures
+    "analysis.roots": {"plot"},                          # CharacteristicRoots/TopologyRoots.plot()
+    "analysis.delays": {"plot"},                         # DelayStudy.plot()
 }
 PRESENTATION = ("plotting", "app", "exercises")
 
