@@ -530,22 +530,13 @@ def simulate(design: Any, t_final: float, x0: Any, z0: Any, zeta0: Any = None, *
              communication: Communication | None = None) -> Simulation:
     """Simulate the TVOF closed loop (20) + (5) with delay tau(t) and switching topologies.
 
-    Followers ``x_i' = A_i x_i + B_i u_i`` with the protocol (20)
-    ``u_i = K2_i x_i + K3_i (zeta_i + h_i(t)) + r_i(t)``, i.e. the closed loop (23)
-    ``x_i' = (A_i + B_i K2_i) x_i + B_i K3_i (zeta_i + h_i) + B_i r_i``; observers (5)
-
-        zeta_i' = S zeta_i(t) - K1 [sum_j w_ij (zeta_i - zeta_j)(t - tau)
-                                    + sum_k w_ik (zeta_i - z_k)(t - tau)]
-
-    with the weights of the active topology sigma(t); leaders ``z_k' = S z_k``. The
-    observer error obeys (10); see :mod:`.closedloop` for the stacked form.
-
-    The generalized problem (:doc:`/theory/generalized`) is simulated by the same
-    integrators: directed topologies; per-link delays (``problem.delay_groups``: the
-    coupling of group l is read at ``t - tau_l(t)``, and the breakpoints of every group
-    are propagated); output feedback (``design.G[i]`` not None): a local observer
-    ``xhat_i' = A_i xhat_i + B_i u_i + G_i (y_i - C_i xhat_i)`` with
-    ``u_i = K2_i xhat_i + K3_i (zeta_i + h_i) + r_i``.
+    Followers ``x_i' = (A_i + B_i K2_i) x_i + B_i K3_i (zeta_i + h_i) + B_i r_i`` (the
+    protocol (20) in (23)), observers ``zeta_i' = S zeta_i - K1 sum_j w_ij(sigma(t))
+    (zeta_i - zeta_j)(t - tau) - K1 sum_k w_ik (zeta_i - z_k)(t - tau)`` (5) and leaders
+    ``z_k' = S z_k`` (stacked form: :mod:`.closedloop`). The generalized problem
+    (:doc:`/theory/generalized`: directed topologies, per-link delay groups read at
+    ``t - tau_l(t)``, output feedback with local observers ``xhat_i``) runs through the
+    same integrators.
 
     Parameters
     ----------
@@ -593,15 +584,12 @@ def simulate(design: Any, t_final: float, x0: Any, z0: Any, zeta0: Any = None, *
         (threadpoolctl); the products are small or tall-skinny, so threading costs
         more than it gains. None: leave as is.
     backend : {"auto", "numba", "numpy"}, optional
-        ``"numba"``: the compiled step kernels (:mod:`.kernels`); ``"numpy"``: the
-        vectorized numpy reference implementation; ``"auto"`` (default, or the
-        method object's ``backend``): numba when it imports and its compiled kernels
-        are cached on this machine (:func:`~.kernels.kernels_cached`, folder
-        :func:`~.cache.cache_dir`); without a cache, numpy for a run estimated below
-        :data:`AUTO_NUMPY_SECONDS` with numpy (a small run never waits half a minute
-        for the compiler), else numba after a one-time compilation announced by a
-        :class:`~.cache.KernelCacheWarning`. ``stats["backend"]`` says which ran. The
-        two agree to rounding (1e-12 relative).
+        ``"numba"``: the compiled step kernels (:mod:`.kernels`); ``"numpy"``: the numpy
+        reference; ``"auto"`` (default, or the method object's ``backend``): numba when
+        its kernels are cached on this machine (:func:`~.kernels.kernels_cached`), numpy
+        for a run estimated below :data:`AUTO_NUMPY_SECONDS`, else numba after a one-time
+        compilation (a :class:`~.cache.KernelCacheWarning`). ``stats["backend"]`` says
+        which ran; the two agree to 1e-12 relative.
     output : callable or ZarrOutput, optional
         Stream the samples instead of keeping them: ``output(t, chunk)`` is called
         with consecutive chunks of ``t_eval`` (``t`` shape (T',)) and ``chunk``, a
