@@ -49,6 +49,7 @@ from ..lmi import max_certified_delay, max_certified_delay_system
 from ..lmi.blocks import method_order
 from ..lmi.core import check_delay, check_lambda_range, check_number, check_square, check_tol
 from ..spectral import characteristic_roots, delay_margin, observer_delay_margin
+from .bangbang import bang_bang_shape, refine_bang_bang
 
 __all__ = [
     "DelayBracket",
@@ -111,7 +112,9 @@ class DelayWitness:
     ----------
     kind : str
         ``"constant"``, ``"triangle"``, ``"sawtooth-up"``, ``"sawtooth-down"``,
-        ``"trapezoid"`` or ``"sine"``.
+        ``"trapezoid"``, ``"sine"`` or ``"bang-bang"`` (full-rate ramps and rests of
+        any lengths, the falsifier's refined shape:
+        :mod:`~tvof_control.analysis.bangbang`).
     tau_low, tau_high : float
         Range of the signal (``tau_high`` is the sigma it needs).
     period : float
@@ -208,7 +211,11 @@ class DelayWitness:
         else:
             shape = {"triangle": "triangle wave", "sawtooth-up": "sawtooth (fast rise)",
                      "sawtooth-down": "sawtooth (fast fall)",
-                     "trapezoid": "trapezoidal (switched) wave"}[self.kind]
+                     "trapezoid": "trapezoidal (switched) wave",
+                     "bang-bang": "rate-limited bang-bang wave"}[self.kind]
+            if self.kind == "bang-bang":
+                shape += (f" (ramps {self.rise:.4g}, rests {self.hold_high:.4g} at the top, "
+                          f"{self.hold_low:.4g} at the bottom)")
         return (f"{shape} tau in [{self.tau_low:.6g}, {self.tau_high:.6g}], period "
                 f"{self.period:.6g}, |tau'| <= {self.max_rate:.4g}, Floquet multiplier "
                 f"{self.multiplier:.6g}{lam}")
@@ -228,7 +235,7 @@ class DelayWitness:
             return f"constant delay {self.tau_high:.3g}"
         shape = {"triangle": "triangle wave", "sawtooth-up": "sawtooth (fast rise)",
                  "sawtooth-down": "sawtooth (fast fall)", "trapezoid": "trapezoidal wave",
-                 "sine": "sine wave"}[self.kind]
+                 "sine": "sine wave", "bang-bang": "bang-bang wave"}[self.kind]
         return (f"{shape} in [{self.tau_low:.3g}, {self.tau_high:.3g}], period "
                 f"{self.period:.3g}")
 
@@ -391,8 +398,9 @@ class _Search:
     """
 
     def __init__(self, A, Ad, delta, omega, resolution, tol, lam=None, families=FAMILIES,
-                 periods=_PERIODS, heights=_HEIGHTS, fractions=(1.0, 0.5)):
+                 periods=_PERIODS, heights=_HEIGHTS, fractions=(1.0, 0.5), refine=True):
         self.A, self.Ad, self.delta, self.lam = A, Ad, delta, lam
+        self.refine = refine
         self.omega = omega
         self.resolution, self.tol = resolution, tol
         self.families, self.periods = families, periods
@@ -460,18 +468,47 @@ class _Search:
                         break
                 if not moved:
                     step /= 2
-            w = self._confirm(kind, T, frac, th, bound)
+            def build(x, kind=kind, T=T, frac=frac):
+                return self.shape(kind, T, x, frac)
+
+            if self.refine:
+                th, build = self._bang_bang(self.shape(kind, T, th, frac), th, floor, build)
+            w = self._confirm(build, th, bound)
             if w is not None:
                 return w
         return None
 
-    def _confirm(self, kind, T, frac, th, bound) -> DelayWitness | None:
+    def bang_bang(self, x: float, s: tuple[float, float, float]) -> DelayWitness:
+        """The rate-limited bang-bang signal of height x and durations s."""
+        return DelayWitness("bang-bang", **bang_bang_shape(x, self.delta, *s), lam=self.lam)
+
+    def _bang_bang(self, w: DelayWitness, th: float, floor: float, build):
+        """Refine a threshold signal w into the best full-rate ramps-and-rests shape.
+
+        Start: w's amplitude at the full rate, the rest of its period split into two
+        equal rests (a triangle of full slope is itself). Returns (threshold, builder)
+        of the better of the two."""
+        amp = w.tau_high - w.tau_low
+        if amp <= 0:
+            return th, build
+        ramp = amp / self.delta
+        rest = max(0.0, 0.5 * (w.period - 2 * ramp))
+        def growth(x, s):
+            w = self.bang_bang(x, s)
+            return math.log(self.rho(w)) / w.period
+
+        h, s = refine_bang_bang(growth, (ramp, rest, rest), floor, th, self.tol)
+        if h < th:
+            return h, lambda x, s=s: self.bang_bang(x, s)
+        return th, build
+
+    def _confirm(self, build, th, bound) -> DelayWitness | None:
         """Step the height up from the threshold until the refined criterion holds."""
         x = th
         for _ in range(8):
             if x >= bound:
                 return None
-            w = self.shape(kind, T, x, frac)
+            w = build(x)
             ok, r2, err = _confirmed(self.A, self.Ad, w, self.resolution)
             if ok:
                 return DelayWitness(w.kind, w.tau_low, w.tau_high, w.period, w.rise, w.fall,
