@@ -55,40 +55,59 @@ METHODS = [("jensen", None), ("wirtinger", None), ("bessel-legendre", 2),
 
 
 TV_METHODS = [("bessel-legendre", 2), ("bessel-legendre", 4), ("generalized-rcc", 2),
-              ("delay-product", 1), ("delay-product", 2), ("delay-product", 3)]
+              ("delay-product", 1), ("delay-product", 2), ("delay-product", 3),
+              ("extended-product", 1), ("extended-product", 2)]
+
+
+def _load() -> str:
+    with open("/proc/loadavg") as f:
+        return f.read().split()[0]
 
 
 def _label(method, order):
     return f"{method} N={order}" if order is not None else method
 
 
-def timevarying(quick: bool, tol: float = 1e-3) -> None:
+def timevarying(quick: bool, tol: float = 1e-3, only: str | None = None) -> None:
     """Every time-varying method side by side: certified sigma and seconds per delta, then
-    the falsified end of delay_bracket_system and the best certified / falsified ratio."""
+    the falsified end of delay_bracket_system and the best certified / falsified ratio.
+
+    ``only``: comma-separated ``method:order`` labels (e.g. ``delay-product:2``) to run a
+    subset; the load is printed per row (timings are comparable within one row only on a
+    shared machine)."""
     deltas = (0.1, 0.5, 0.8)
     print(f"\n## benchmark, time-varying delay: largest certified sigma (tol {tol:g}) and "
-          f"search seconds; load {open('/proc/loadavg').read().split()[0]}, 2 cores shared")
-    print("| method | " + " | ".join(f"delta={d}" for d in deltas) + " |")
+          f"search seconds; load {_load()}, 2 cores shared")
+    print("| method | " + " | ".join(f"delta={d}" for d in deltas) + " | load |")
     best = dict.fromkeys(deltas, 0.0)
+    keep = None if only is None else {tuple(x.split(":")) for x in only.split(",")}
     for method, order in TV_METHODS:
         if quick and order >= 3:
             continue
+        if keep is not None and (method, str(order)) not in keep:
+            continue
+        load0 = _load()
         row = []
         for d in deltas:
             r = lmi.max_certified_delay_system(A_B, AD_B, d, method, order=order, tol=tol,
                                                sigma_max=8.0, full_output=True)
             best[d] = max(best[d], r.sigma)
             row.append(f"{r.sigma:.4f} ({r.search_time:.0f} s)")
-        print(f"| {_label(method, order)} | " + " | ".join(row) + " |", flush=True)
-    fals, ratio = [], []
+        print(f"| {_label(method, order)} | " + " | ".join(row) + f" | {load0}-{_load()} |",
+              flush=True)
+    fals, ratio, brackets = [], [], []
     for d in deltas:
         t0 = time.perf_counter()
         b = delay_bracket_system(A_B, AD_B, d, certified=best[d], tol=tol)
+        brackets.append(b)
         fals.append(f"{b.falsified:.4f} ({time.perf_counter() - t0:.0f} s)")
         ratio.append(f"{b.ratio:.3f}")
-    print("| falsified (delay_bracket_system) | " + " | ".join(fals) + " |")
-    print("| best certified / falsified | " + " | ".join(ratio) + " |")
-    print(f"load after: {open('/proc/loadavg').read().split()[0]}")
+    wit = [b.witness.description if b.witness is not None else "none" for b in brackets]
+    print("| falsified (delay_bracket_system) | " + " | ".join(fals) + f" | {_load()} |")
+    print("| best certified / falsified | " + " | ".join(ratio) + " | |")
+    for d, w in zip(deltas, wit, strict=True):
+        print(f"witness delta={d}: {w}")
+    print(f"load after: {_load()}")
 
 
 def tables(quick: bool) -> None:
@@ -244,13 +263,16 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="skip the slowest (order 3, TV) cells")
     ap.add_argument("--ref", default="main", help="git ref of the speed baseline")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--only", default=None,
+                    help="timevarying: comma-separated method:order rows, e.g. "
+                         "delay-product:2,extended-product:2")
     args = ap.parse_args()
     if args.what in ("all", "speed"):
         speed(args.ref, args.repeat)
     if args.what in ("all", "tables"):
         tables(args.quick)
     if args.what == "timevarying":
-        timevarying(args.quick)
+        timevarying(args.quick, only=args.only)
     if args.what in ("all", "paper"):
         paper(args.quick)
     if args.what in ("all", "bracket"):

@@ -1,4 +1,4 @@
-"""Stronger time-varying-delay LMIs: method="generalized-rcc" and method="delay-product".
+"""Stronger time-varying-delay LMIs: methods "generalized-rcc", "delay-product", "extended-product".
 
 Independent references:
 - the generalized reciprocally convex inequality and the quadratic
@@ -29,9 +29,10 @@ A_B = np.array([[-2.0, 0.0], [0.0, -0.9]])
 AD_B = np.array([[-1.0, 0.0], [-1.0, -1.0]])
 EXACT_B = 6.172581371221287  # exact constant-delay margin (spectral, tests/test_lmi_bessel.py)
 # the falsified ends of delay_bracket_system (destabilizing periodic delays confirmed by
-# Floquet multipliers; docs/theory/lmi.md sections 3b and 8): delta = 0.5 -> 4.2700 (searched
-# above the delay-product certificate, benchmarks/README.md), 0.8 -> 3.9284
-FALSIFIED_B = {0.1: EXACT_B, 0.5: 4.2700, 0.8: 3.9284}
+# Floquet multipliers; docs/theory/lmi.md sections 3b and 8): delta = 0.5 -> 4.2186, 0.8 ->
+# 3.8507 (rate-limited bang-bang waves, searched above the certified value,
+# benchmarks/README.md; tests/test_bracket.py re-checks them)
+FALSIFIED_B = {0.1: EXACT_B, 0.5: 4.2186, 0.8: 3.8507}
 
 
 # ------------------------------------------------------------------ the two lemmas
@@ -181,11 +182,51 @@ def test_delay_product_certificate_verified_perturbed_refused_and_between_corner
             assert np.linalg.eigvalsh(M).max() < 0, (tau, td)
 
 
+def test_extended_product_rate_slacks_verified_perturbed_refused_and_between_corners():
+    """"extended-product": one set of slack matrices per sign of tau'; between the rate
+    corners the LMI holds with the affine interpolation of the two sets (the claim of
+    docs/theory/lmi.md 3b, re-checked on a (tau, tau') grid), Q may be indefinite (only
+    S + Q >= 0 is imposed), and it certifies where delay-product of the same order cannot."""
+    h, d = 2.72, 0.8
+    assert not lmi.certify_delay_system(A_B, AD_B, h, d, "delay-product", order=1).feasible
+    cert = lmi.certify_delay_system(A_B, AD_B, h, d, "extended-product", order=1)
+    assert cert.feasible
+    v = verify_certificate(cert, A_B, AD_B)
+    assert v.ok and abs(v.worst_margin - cert.worst_margin) < 1e-12
+    assert {"GRCC1", "GRCC1, tau'=+d", "GRCC2, tau'=+d", "S+Q"} <= set(v.margins)
+    assert "Q" not in v.margins
+    m = cert.matrices
+    # the two sets differ: one set would not do (delay-product's infeasibility above)
+    assert np.linalg.norm(m["Y1"] - m["Y1+"]) > 1e-3 * np.linalg.norm(m["Y1"])
+    big = 10 * np.linalg.norm(m["R"], 2)
+    for k in ("X1+", "X2+"):
+        M = m[k] + big * np.eye(m[k].shape[0])
+        assert not verify_certificate(cert.with_matrices(**{k: M}), A_B, AD_B).ok, k
+    swapped = cert.with_matrices(**{k + "+": m[k] for k in tv.SLACKS},
+                                 **{k: m[k + "+"] for k in tv.SLACKS})
+    assert not verify_certificate(swapped, A_B, AD_B).ok
+    for tau in np.linspace(0, h, 13):
+        for td in np.linspace(-d, d, 7):
+            w = (td + d) / (2 * d)
+            mm = {**m, **{k: (1 - w) * m[k] + w * m[k + "+"] for k in tv.SLACKS}}
+            M = tv.phi_tv("delay-product", 1, 2, mm, h, h * h, float(tau), td, d,
+                          bmat=np.block, A=A_B, Ad=AD_B)
+            assert np.linalg.eigvalsh(M).max() < 0, (tau, td)
+            RN = np.kron(np.diag([1.0, 3.0]), m["R"])
+            for M in (np.block([[RN - mm["X1"], mm["Y1"]], [mm["Y1"].T, RN]]),
+                      np.block([[RN, mm["Y2"]], [mm["Y2"].T, RN - mm["X2"]]])):
+                assert np.linalg.eigvalsh(0.5 * (M + M.T)).min() > 0
+
+
 def test_certificate_file_round_trip(tmp_path):
     cert = lmi.certify_delay_system(A_B, AD_B, 2.1, 0.8, "generalized-rcc", order=1)
     assert cert.feasible and cert.label == "generalized-rcc N=1"
     back = Certificate.load(cert.save(tmp_path / "c.npz"))
     assert back.method == "generalized-rcc" and verify_certificate(back, A_B, AD_B).ok
+    ext = lmi.certify_delay_system(A_B, AD_B, 2.7, 0.8, "extended-product", order=1)
+    back = Certificate.load(ext.save(tmp_path / "e.npz"))
+    assert back.method == "extended-product" and "Y2+" in back.matrices
+    assert verify_certificate(back, A_B, AD_B).ok
 
 
 def test_constant_and_unknown_rate():
@@ -244,15 +285,15 @@ def test_observer_search_and_synthesis():
 
 
 @pytest.mark.slow
-def test_bracket_default_is_delay_product():
-    """delay_bracket_system certifies with delay-product N = 2 by default: on the benchmark
-    at delta = 0.8 it certifies 2.82 (bessel-legendre N = 2: 2.326) below the falsified
-    triangle wave (3.93)."""
+def test_bracket_default_is_extended_product():
+    """delay_bracket_system certifies with extended-product N = 2 by default: on the benchmark
+    at delta = 0.8 it certifies 2.86 (delay-product N = 2: 2.828, bessel-legendre N = 2:
+    2.326) below the falsified signal."""
     from tvof_control.analysis.bracket import delay_bracket_system
 
     b = delay_bracket_system(A_B, AD_B, 0.8, tol=1e-2, families=("triangle",),
                              periods=(0.2, 0.27, 0.37), amplitudes=(1.0,))
-    assert b.method == "delay-product N=2" and 2.78 < b.certified < b.falsified
+    assert b.method == "extended-product N=2" and 2.84 < b.certified < b.falsified
     assert b.certificate.feasible and verify_certificate(b.certificate, A_B, AD_B).ok
 
 
@@ -273,7 +314,8 @@ def _random_system(rng, n):
 @pytest.mark.parametrize("seed", range(12))
 def test_new_methods_sound_and_monotone_random(seed):
     """Random 2x2 / 3x3 systems, delta = 0.4: bessel-legendre <= generalized-rcc <=
-    delay-product (same order 1, up to the solver-floor rule of test_lmi_bessel), and the
+    delay-product <= extended-product (same order 1, up to the solver-floor rule of
+    test_lmi_bessel), and the
     strongest certificate is below the exact constant-delay margin and below every
     destabilizing delay signal the bracket's falsifier confirms."""
     from tvof_control.analysis.bracket import delay_bracket_system
@@ -283,7 +325,7 @@ def test_new_methods_sound_and_monotone_random(seed):
     A, Ad, margin = _random_system(rng, n)
     delta, tol = 0.4, 1e-3 * margin
     prev, prev_m = 0.0, None
-    for m in ("bessel-legendre", "generalized-rcc", "delay-product"):
+    for m in ("bessel-legendre", "generalized-rcc", "delay-product", "extended-product"):
         s = lmi.max_certified_delay_system(A, Ad, delta, m, order=1, tol=tol)
         if s < prev - tol:
             low = lmi.certify_delay_system(A, Ad, prev, delta, prev_m, order=1)

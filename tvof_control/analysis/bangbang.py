@@ -32,7 +32,7 @@ from collections.abc import Callable
 import numpy as np
 from scipy.optimize import minimize
 
-__all__ = ["BangBangShape", "bang_bang_shape", "refine_bang_bang"]
+__all__ = ["bang_bang_shape", "refine_bang_bang"]
 
 #: Shortest ramp (seconds) searched, as a fraction of the start's period.
 _MIN_RAMP = 0.05

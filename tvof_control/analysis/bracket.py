@@ -48,6 +48,7 @@ from ..errors import LMIOptionError, ShapeError
 from ..lmi import max_certified_delay, max_certified_delay_system
 from ..lmi.blocks import method_order
 from ..lmi.core import check_delay, check_lambda_range, check_number, check_square, check_tol
+from ..lmi.timevarying import TV_METHODS
 from ..spectral import characteristic_roots, delay_margin, observer_delay_margin
 from .bangbang import bang_bang_shape, refine_bang_bang
 
@@ -601,7 +602,7 @@ def _label(method: str, order: int | None, given: bool) -> str:
     """Name of what certified the lower end ("given" when the caller supplied it)."""
     if given:
         return "given"
-    if method in ("bessel-legendre", "generalized-rcc", "delay-product"):
+    if method == "bessel-legendre" or method in TV_METHODS:
 
         return f"{method} N={method_order(method, order)}"  # order None: the default
     return method
@@ -683,7 +684,7 @@ def delay_bracket_system(
     Ad: Any,
     delta: float | None,
     *,
-    method: str = "delay-product",
+    method: str = "extended-product",
     order: int | None = 2,
     tol: float = 1e-3,
     resolution: int = _RESOLUTION,
@@ -702,8 +703,8 @@ def delay_bracket_system(
         Bound on :math:`|\dot\tau|` (0: constant delay; None: unknown, searched
         with slopes up to 0.999).
     method, order : str, int
-        The LMI of the certified end (default ``"delay-product"`` of order 2, the
-        strongest LMI whose search takes well under 120 s on a 2 x 2 system,
+        The LMI of the certified end (default ``"extended-product"`` of order 2, the
+        strongest LMI whose search takes under 120 s on a 2 x 2 system,
         ``benchmarks/README.md``; for a constant delay it is the Bessel-Legendre
         LMI of order 2).
     tol : float
@@ -764,7 +765,7 @@ def delay_bracket_system(
     cert_obj = None
     given = certified is not None
     _check_given(certified, margin)
-    if delta == 0 and method in ("generalized-rcc", "delay-product"):
+    if delta == 0 and method in TV_METHODS:
         method = "bessel-legendre"  # the same LMI for a constant delay (theory/lmi 3b)
     if certified is None:
         res = max_certified_delay_system(A, Ad, delta, method, order=order,

@@ -1,6 +1,6 @@
 r"""Stronger time-varying-delay LMIs: generalized reciprocal convexity and delay-product terms.
 
-Two methods extend the Bessel--Legendre hierarchy of order N for
+Three methods extend the Bessel--Legendre hierarchy of order N for
 :math:`\dot x = Ax(t) + A_dx(t-\tau(t))`, :math:`0\le\tau\le h`, :math:`|\dot\tau|\le d`
 (the derivation is in :doc:`/theory/lmi`, section 3b):
 
@@ -28,6 +28,14 @@ Two methods extend the Bessel--Legendre hierarchy of order N for
     handled by the quadratic negative-determination lemma (Zhang, Long, He, Wu,
     Wu et al.): :math:`f(0) < 0`, :math:`f(h) < 0` and :math:`f(0) - h^2 f_2 < 0`
     imply :math:`f < 0` on :math:`[0, h]`. Three blocks per :math:`\dot\tau` corner.
+``"extended-product"``
+    ``"delay-product"`` with one set of slack matrices per sign of :math:`\dot\tau`
+    (:math:`X_1, X_2, Y_1, Y_2` at :math:`-d`, ``X1+``... at :math:`+d`): the LMI and
+    the two GRCC blocks are affine in the slacks and, for fixed tau, in
+    :math:`\dot\tau`, so the affine interpolation of the two sets serves every rate in
+    between (the slacks become polytopic in :math:`\dot\tau`); and :math:`S + Q
+    \succeq 0` instead of :math:`Q \succeq 0` (positivity only uses the former).
+    Setting the two sets equal gives ``"delay-product"``: it certifies at least as much.
 
 This module is numpy only (``bmat`` is passed in: ``np.block`` for the numpy
 check, ``cvxpy.bmat`` for the solver), so :mod:`tvof_control.lmi.certificate`
@@ -49,7 +57,7 @@ __all__ = ["TV_METHODS", "DEFAULT_ORDER", "corner_specs", "monomials", "phi_tv",
            "park_embedding"]
 
 #: The stronger time-varying methods (each takes ``order=N``).
-TV_METHODS = ("generalized-rcc", "delay-product")
+TV_METHODS = ("generalized-rcc", "delay-product", "extended-product")
 #: Order used when none is given (as for ``"bessel-legendre"``).
 DEFAULT_ORDER = 2
 
@@ -68,7 +76,13 @@ def _augmented(order: int, delta: float | None, augmented: bool) -> bool:
 
 
 def _product(method: str, order: int, delta: float | None, augmented: bool) -> bool:
-    return method == "delay-product" and _augmented(order, delta, augmented)
+    return method in ("delay-product", "extended-product") and _augmented(order, delta,
+                                                                           augmented)
+
+
+def _extended(method: str, order: int, delta: float | None, augmented: bool) -> bool:
+    """``"extended-product"``: rate-dependent slack matrices, S + Q >= 0 for Q >= 0."""
+    return method == "extended-product" and _augmented(order, delta, augmented)
 
 
 # --------------------------------------------------------------------------- corners
@@ -240,6 +254,22 @@ def grcc_bound(R: Any, m: dict[str, Any], N: int, a: float, b: float, bmat: Call
     return bmat([[RN + b * m["X1"], off], [off.T, RN + a * m["X2"]]])
 
 
+#: The slack matrices of the generalized reciprocally convex bound.
+SLACKS = ("X1", "X2", "Y1", "Y2")
+
+
+def rate_slacks(m: dict[str, Any], taudot: float | None, ext: bool) -> dict[str, Any]:
+    r"""The slack matrices at a rate corner.
+
+    ``"extended-product"`` has one set per sign of :math:`\dot\tau` (``X1``... at
+    :math:`-d`, ``X1+``... at :math:`+d`; in between their affine interpolation,
+    :doc:`/theory/lmi` section 3b); the other methods one set.
+    """
+    if ext and taudot is not None and taudot > 0:
+        return {k: m[k + "+"] for k in SLACKS}
+    return m
+
+
 def phi_tv(method: str, order: int, n: int, m: dict[str, Any], h: Any, h2: Any,
            kind: str | float, taudot: float | None, d: float | None, *, bmat: Callable,
            A: np.ndarray, Ad: np.ndarray, augmented: bool = True) -> Any:
@@ -346,7 +376,8 @@ def phi_tv(method: str, order: int, n: int, m: dict[str, Any], h: Any, h2: Any,
         phi = phi + ex.T @ Q @ ex - g * (xt.T @ Q @ xt)
     G = np.vstack(_bessel(ex, xt, U, N, c) + _bessel(xt, xh, V, N, c))
     phi = phi + ex.T @ S @ ex - xh.T @ S @ xh + h2 * (exd.T @ R @ exd)
-    phi = phi - G.T @ grcc_bound(R, m, N, mono["a"], mono["b"], bmat) @ G
+    ms = rate_slacks(m, taudot, _extended(method, N, d, augmented))
+    phi = phi - G.T @ grcc_bound(R, ms, N, mono["a"], mono["b"], bmat) @ G
     return 0.5 * (phi + phi.T)
 
 
@@ -359,11 +390,14 @@ def positivity_tv(method: str, order: int, m: dict[str, Any], d: float | None,
     :math:`P + hP_1` (the quadratic term is affine in tau, so its two ends cover
     [0, h]); ``S``, ``R``, ``Q``; ``GRCC1`` = :math:`\left[\begin{smallmatrix}R_N
     - X_1 & Y_1\\ * & R_N\end{smallmatrix}\right]`, ``GRCC2`` =
-    :math:`\left[\begin{smallmatrix}R_N & Y_2\\ * & R_N - X_2\end{smallmatrix}\right]`.
+    :math:`\left[\begin{smallmatrix}R_N & Y_2\\ * & R_N - X_2\end{smallmatrix}\right]`;
+    ``"extended-product"``: ``S+Q`` in place of ``Q`` and also ``GRCC1, tau'=+d``,
+    ``GRCC2, tau'=+d`` (the slacks of the rate corner +d).
     """
     N = order
     P, S, R = m["P"], m["S"], m["R"]
     out = []
+    ext = _extended(method, N, d, augmented)
     if _augmented(N, d, augmented) and hinv is not None:
         n = S.shape[0]
         Z = np.zeros((n, n))
@@ -383,11 +417,16 @@ def positivity_tv(method: str, order: int, m: dict[str, Any], d: float | None,
     out += [("S", S), ("R", R)]
     if _product(method, N, d, augmented):
         out += [("T1", m["T1"]), ("T2", m["T2"])]
-    if d is not None:
+    if ext:
+        # Q enters V only through int_{t-tau}^t x'(S+Q)x: S + Q >= 0 is what positivity uses
+        out.append(("S+Q", S + m["Q"]))
+    elif d is not None:
         out.append(("Q", m["Q"]))
     RN = _weights(R, N, bmat)
-    out.append(("GRCC1", bmat([[RN - m["X1"], m["Y1"]], [m["Y1"].T, RN]])))
-    out.append(("GRCC2", bmat([[RN, m["Y2"]], [m["Y2"].T, RN - m["X2"]]])))
+    for sfx, td in ([("", -d), (", tau'=+d", d)] if ext else [("", None)]):
+        ms = rate_slacks(m, td, ext)
+        out.append(("GRCC1" + sfx, bmat([[RN - ms["X1"], ms["Y1"]], [ms["Y1"].T, RN]])))
+        out.append(("GRCC2" + sfx, bmat([[RN, ms["Y2"]], [ms["Y2"].T, RN - ms["X2"]]])))
     return [(name, 0.5 * (M + M.T)) for name, M in out]
 
 
@@ -407,6 +446,9 @@ def variable_shapes_tv(method: str, order: int, n: int, delta: float | None,
         out["P1"] = ((np_, np_), True)
         out["T1"] = ((n, n), True)
         out["T2"] = ((n, n), True)
+    if _extended(method, order, delta, augmented):
+        out.update({"X1+": ((r, r), True), "X2+": ((r, r), True), "Y1+": ((r, r), False),
+                    "Y2+": ((r, r), False)})
     return out
 
 
