@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from tvof_control.analysis.bangbang import bang_bang_shape, refine_bang_bang
 from tvof_control.bracket import (
     DelayWitness,
     bracket_study,
@@ -123,7 +124,7 @@ def test_time_varying_witness_below_the_margin_is_admissible():
                              **FAST)
     margin = delay_margin(A_B, AD_B)
     w = b.witness
-    assert w.kind == "triangle" and b.falsified == w.sigma < 0.7 * margin
+    assert w.kind in ("triangle", "bang-bang") and b.falsified == w.sigma < 0.7 * margin
     assert 2.27 < b.certified < b.falsified and 0.5 < b.ratio < 0.65
     t = np.linspace(0, 3 * w.period, 30001)
     tau = w(t)
@@ -133,9 +134,59 @@ def test_time_varying_witness_below_the_margin_is_admissible():
     assert w.multiplier > 1 and w.details["log_multiplier_error"] < math.log(w.multiplier)
     # slightly lower signals of the same shape do not destabilize: a real threshold
     lower = DelayWitness(w.kind, w.tau_low - 0.01 * w.sigma, 0.99 * w.sigma, w.period,
-                         w.rise, w.fall)
+                         w.rise, w.fall, w.hold_high, w.hold_low)
     assert floquet_multiplier(A_B, AD_B, lower) < 1
-    assert "triangle wave" in repr(w) and "Floquet multiplier" in w.description
+    assert " wave" in repr(w) and "Floquet multiplier" in w.description
+
+
+# the rate-limited bang-bang witness of the benchmark at delta = 0.8 (delay_bracket_system
+# above the certified 2.8598: ramps 1.953 at the full rate, rest 0.396 at the top, none at
+# the bottom; benchmarks/README.md); the best triangle wave needs 3.9301
+BANG_08 = (3.8507, 0.8, 1.953, 0.396, 0.0)
+
+
+def test_bang_bang_witness_is_admissible_and_destabilizing():
+    """The refined witness: |tau'| <= delta and 0 <= tau <= sigma exactly, a Floquet
+    multiplier > 1 at three resolutions, which agree to better than the growth; 1 % lower
+    with the same durations it is stable."""
+    h, d, a, b, e = BANG_08
+    w = DelayWitness("bang-bang", **bang_bang_shape(h, d, a, b, e))
+    assert w.max_rate <= d and w.sigma == h and w.tau_low > 0
+    t = np.linspace(0, 3 * w.period, 30001)
+    assert np.abs(np.diff(w(t)) / np.diff(t)).max() <= d + 1e-9
+    rhos = [floquet_multiplier(A_B, AD_B, w, resolution=r) for r in (24, 48, 96)]
+    # all > 1, and the resolutions agree to better than the growth itself (the kinks make
+    # the convergence non-monotone: 1.000060 / 1.000160 / 1.000107)
+    assert min(rhos) > 1
+    assert max(abs(math.log(r / rhos[2])) for r in rhos) < 0.75 * math.log(rhos[2])
+    assert "bang-bang" in w.description and "rests 0.396 at the top" in w.description
+    # the same durations, 1 % lower: stable (a threshold, not a lucky point)
+    low = DelayWitness("bang-bang", **bang_bang_shape(0.99 * h, d, a, b, e))
+    assert floquet_multiplier(A_B, AD_B, low, resolution=48) < 1
+
+
+def test_refine_bang_bang_lowers_a_triangle_threshold():
+    """From the full-slope triangle of period 4.24 (destabilizing from 3.93), the
+    refinement finds a destabilizing signal below 3.87 with rests of positive length."""
+    def growth(x, s):
+        w = DelayWitness("bang-bang", **bang_bang_shape(x, 0.8, *s))
+        return math.log(floquet_multiplier(A_B, AD_B, w)) / w.period
+
+    assert growth(3.9301, (2.1195, 0.0, 0.0)) > 0
+    h, s = refine_bang_bang(growth, (2.1195, 0.0, 0.0), 2.86, 3.9301, 1e-3)
+    assert h < 3.87 and growth(h, s) > 0 and s[1] + s[2] > 0.1
+
+
+@pytest.mark.slow
+def test_bang_bang_witness_grows_in_an_independent_simulation():
+    """DOP853 method of steps (not the monodromy): the growth per period over 20 periods
+    is > 1 and equals the fine Floquet multiplier to 5e-5, at the witness and 1 % above."""
+    h, d, a, b, e = BANG_08
+    for x in (h, 1.01 * h):
+        w = DelayWitness("bang-bang", **bang_bang_shape(x, d, a, b, e))
+        rho = floquet_multiplier(A_B, AD_B, w, resolution=96)
+        sim = _growth_per_period(A_B, AD_B, w, 20)
+        assert sim > 1 and abs(math.log(sim / rho)) < 5e-5, (x, sim, rho)
 
 
 def test_study_data_for_cli_and_figure():
