@@ -40,16 +40,17 @@ Methods (:math:`h=\sigma`, :math:`d=\delta`; the LMIs and their derivation are i
     The order N = 0: the descriptor/Jensen LMI (Fridman 2014, *Introduction to
     Time-Delay Systems*, sections 3.6 and 3.8) with the reciprocally convex lemma
     (Park, Ko & Jeong, Automatica 2011) for a time-varying delay.
-``"generalized-rcc"`` and ``"delay-product"`` with ``order=N``
+``"generalized-rcc"``, ``"delay-product"`` and ``"extended-product"`` with ``order=N``
     Stronger time-varying conditions (:mod:`tvof_control.lmi.timevarying`): the
     order-N functional with the reciprocally convex inequality with slack
     matrices (Zhang, Han, Seuret & Gouaisbaut, Automatica 84, 2017; Seuret, Liu &
     Gouaisbaut, Automatica 95, 2018), and in addition the delay-product term
     :math:`\tau(t)\zeta^TP_1\zeta`, the delayed states in :math:`\zeta` and
     :math:`\dot x`-integrals on both delay pieces, whose :math:`\tau^2`
-    dependence is handled by the quadratic negative-determination lemma. Each
-    certifies at least what the previous one does; for a constant delay both are
-    the ``"bessel-legendre"`` LMI.
+    dependence is handled by the quadratic negative-determination lemma;
+    ``"extended-product"`` also lets the slack matrices depend (polytopically) on
+    the delay rate. Each certifies at least what the previous one does; for a
+    constant delay all are the ``"bessel-legendre"`` LMI.
 ``"paper"``
     The printed LMI (7) of the seed paper, EXPERIMENTAL (soundness unknown).
 
@@ -64,7 +65,7 @@ enters as DPP parameters (:func:`max_certified_delay`).
 Layout of the package: :mod:`~tvof_control.lmi.core` (tolerances, checks, symmetrization and
 the solve loop), :mod:`~tvof_control.lmi.blocks` (the Lyapunov--Krasovskii /
 Bessel--Legendre blocks, numpy-only), :mod:`~tvof_control.lmi.timevarying` (the
-``"generalized-rcc"`` / ``"delay-product"`` blocks, numpy-only),
+``"generalized-rcc"`` / ``"delay-product"`` / ``"extended-product"`` blocks, numpy-only),
 :mod:`~tvof_control.lmi.certificate` (the numpy-only
 certificate and its check), :mod:`~tvof_control.lmi.problem` (one compiled LMI problem),
 :mod:`~tvof_control.lmi.search` (the delay bisection), the front-ends

@@ -104,7 +104,7 @@ class Certificate:
         ``-RTOL * scale`` and every positivity block above ``RTOL * scale``.
     method : str
         ``"jensen"``, ``"wirtinger"``, ``"bessel-legendre"``, ``"generalized-rcc"``,
-        ``"delay-product"`` or ``"paper"``.
+        ``"delay-product"``, ``"extended-product"`` or ``"paper"``.
     solver : str
         Solver that produced the matrices (``"CLARABEL"`` or ``"SCS"``).
     matrices : dict of str to ndarray

@@ -179,10 +179,10 @@ def max_certified_delay(
     delta : float or None
     method : str
         ``"wirtinger"`` (default), ``"jensen"``, ``"bessel-legendre"``,
-        ``"generalized-rcc"``, ``"delay-product"`` or ``"paper"``.
+        ``"generalized-rcc"``, ``"delay-product"``, ``"extended-product"`` or ``"paper"``.
     order : int, optional
         Bessel-Legendre order (``"bessel-legendre"``, ``"generalized-rcc"``,
-        ``"delay-product"``; default 2).
+        ``"delay-product"``, ``"extended-product"``; default 2).
     tol : float, default 1e-4
         Width of the final bracket, > 0 (at least 1e-9).
     sigma_max : float, optional
@@ -398,9 +398,9 @@ def observer_gain(
     delta : float or None
     method : str
         Synthesis LMI: ``"jensen"`` (default), ``"wirtinger"``, ``"bessel-legendre"``,
-        ``"generalized-rcc"``, ``"delay-product"`` or ``"paper"``. ``"paper"``
-        (EXPERIMENTAL) synthesizes with LMI (7) but the returned certificate is the
-        ``"wirtinger"`` analysis. ``"generalized-rcc"`` / ``"delay-product"``
+        ``"generalized-rcc"``, ``"delay-product"``, ``"extended-product"`` or ``"paper"``.
+        ``"paper"`` (EXPERIMENTAL) synthesizes with LMI (7) but the returned certificate
+        is the ``"wirtinger"`` analysis. The three time-varying methods
         synthesize K1 with the ``"bessel-legendre"`` LMI of the same order and
         certify it with their own (stronger) analysis LMI.
     objective : {"feasibility", "max_delay", "decay_rate"}

@@ -175,7 +175,7 @@ class LMIProblem:
     ----------
     method : str
         ``"jensen"``, ``"wirtinger"``, ``"bessel-legendre"``, ``"generalized-rcc"``,
-        ``"delay-product"`` or ``"paper"``.
+        ``"delay-product"``, ``"extended-product"`` or ``"paper"``.
     vertices : list of Vertex
         The vertex systems with their delay corners (see
         :func:`build_analysis_lmi`, which makes them).

@@ -62,10 +62,10 @@ def certify_delay_system(
         Delay-derivative bound, ``0 <= delta < 1``, or None (unknown).
     method : str
         ``"wirtinger"`` (default), ``"jensen"``, ``"bessel-legendre"``,
-        ``"generalized-rcc"``, ``"delay-product"`` or ``"paper"``.
+        ``"generalized-rcc"``, ``"delay-product"``, ``"extended-product"`` or ``"paper"``.
     order : int, optional
         Bessel-Legendre order N (``method="bessel-legendre"``, ``"generalized-rcc"``,
-        ``"delay-product"``; default 2; 0..8). ``jensen`` is N = 0 and
+        ``"delay-product"``, ``"extended-product"``; default 2; 0..8). ``jensen`` is N = 0 and
         ``wirtinger`` N = 1.
     alpha : float, optional
         Requested exponential decay rate (alpha-shift, :doc:`/theory/lmi`).
