@@ -74,8 +74,10 @@ _MAX_N_LAMBDA = 100
 #: Most delay signals (families x periods x amplitudes) one bracket searches.
 _MAX_SIGNALS = 1000
 #: The quick falsification search (:meth:`tvof_control.Design.delay_report` and the
-#: delay-study figure use it): two families, the largest slope-limited height only.
-QUICK_SEARCH: dict[str, Any] = {"families": ("triangle", "trapezoid"), "amplitudes": (1.0,)}
+#: delay-study figure use it): two families, the largest slope-limited height only, no
+#: bang-bang refinement.
+QUICK_SEARCH: dict[str, Any] = {"families": ("triangle", "trapezoid"), "amplitudes": (1.0,),
+                                "refine": False}
 #: Named search settings of :func:`bracket_study` (options of :func:`delay_bracket`).
 SEARCHES: dict[str, dict[str, Any]] = {"full": {}, "quick": QUICK_SEARCH}
 
@@ -693,6 +695,7 @@ def delay_bracket_system(
     amplitudes: Sequence[float] = (1.0, 0.5),
     certified: float | None = None,
     solver: str | None = None,
+    refine: bool = True,
 ) -> DelayBracket:
     r"""Bracket the largest stable delay bound of :math:`\dot x = Ax + A_dx(t-\tau(t))`.
 
@@ -724,6 +727,10 @@ def delay_bracket_system(
         higher than the certified bound are searched (lower ones cannot
         destabilize).
     solver : str, optional
+    refine : bool, default True
+        Refine the best threshold signals into rate-limited bang-bang waves
+        (:mod:`~tvof_control.analysis.bangbang`: full-rate ramps and rests of
+        optimized lengths; a few hundred more Floquet evaluations).
 
     Returns
     -------
@@ -775,13 +782,13 @@ def delay_bracket_system(
     label = _label(method, order, given)
     wit, fals, nev = _falsify(A, Ad, delta, margin, tol, resolution, tuple(families), None,
                               floor=certified, periods=tuple(periods),
-                              fractions=tuple(amplitudes))
+                              fractions=tuple(amplitudes), refine=bool(refine))
     return DelayBracket(certified, fals, wit, method=label, delta=delta, exact_margin=margin,
                         searched=nev, seconds=time.perf_counter() - t0, certificate=cert_obj)
 
 
 def _falsify(A, Ad, delta, margin, tol, resolution, families, lam, bound=None, floor=0.0,
-             periods=_PERIODS, fractions=(1.0, 0.5)):
+             periods=_PERIODS, fractions=(1.0, 0.5), refine=True):
     """(witness, falsified, evaluations) for one system."""
     bound = margin if bound is None else bound
     const = (DelayWitness("constant", margin, margin, lam=lam,
@@ -792,7 +799,7 @@ def _falsify(A, Ad, delta, margin, tol, resolution, families, lam, bound=None, f
     rate = 0.999 if delta is None else delta
     omega = _critical_omega(A, Ad, margin)
     s = _Search(A, Ad, rate, omega, resolution, tol, lam, families, periods,
-                fractions=fractions)
+                fractions=fractions, refine=refine)
     # The monodromy matrices are small (tens to hundreds of rows): BLAS threads only
     # contend there (measured 6x slower with the default threads on a loaded 2-core
     # machine), so the search runs on one.
@@ -821,6 +828,7 @@ def delay_bracket(
     amplitudes: Sequence[float] = (1.0, 0.5),
     certified: float | None = None,
     solver: str | None = None,
+    refine: bool = True,
 ) -> DelayBracket:
     r"""Bracket the largest stable delay bound of the observer error systems.
 
@@ -839,8 +847,8 @@ def delay_bracket(
         Bounds of the Laplacian eigenvalues, ``0 < lambda_min <= lambda_max``.
     delta : float or None
         Bound on :math:`|\dot\tau|` (0: constant delay; None: unknown).
-    method, order, tol, resolution, families, periods, amplitudes, certified, solver : optional
-        As in :func:`delay_bracket_system`.
+    method, order, tol, resolution, families, periods, amplitudes, certified, solver, refine
+        As in :func:`delay_bracket_system` (optional).
     n_lambda : int
         Lambdas searched besides the one of the exact margin (>= 2: the ends).
 
@@ -884,7 +892,8 @@ def delay_bracket(
         certified, cert_obj = res.sigma, res.certificate
     label = _label(method, order, given)
     lam0 = float(lam_star) if math.isfinite(margin) else hi
-    opts = {"floor": certified, "periods": tuple(periods), "fractions": tuple(amplitudes)}
+    opts = {"floor": certified, "periods": tuple(periods), "fractions": tuple(amplitudes),
+            "refine": bool(refine)}
     wit, fals, nev = _falsify(S, -lam0 * K1, delta, margin, tol, resolution, tuple(families),
                               lam0, **opts)
     if delta != 0 and math.isfinite(fals):

@@ -535,10 +535,12 @@ class Design:
             from ..bracket import delay_bracket
 
             best = max(cert, key=lambda k: cert[k])
-            # a quick search (two families, no reduced heights); delay_bracket() does more
+            # a quick search (two families, no reduced heights, no bang-bang refinement);
+            # delay_bracket() does more
             b = delay_bracket(self.problem.S, self.K1, self.lambda_range,
                               self.problem.delay.delta, certified=cert[best], tol=tol,
-                              families=("triangle", "trapezoid"), amplitudes=(1.0,))
+                              families=("triangle", "trapezoid"), amplitudes=(1.0,),
+                              refine=False)
             brk = {"certified": b.certified, "method": best, "falsified": b.falsified,
                    "ratio": b.ratio, "witness": b.witness.description if b.witness else "",
                    "seconds": b.seconds}
