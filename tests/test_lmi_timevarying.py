@@ -29,10 +29,10 @@ A_B = np.array([[-2.0, 0.0], [0.0, -0.9]])
 AD_B = np.array([[-1.0, 0.0], [-1.0, -1.0]])
 EXACT_B = 6.172581371221287  # exact constant-delay margin (spectral, tests/test_lmi_bessel.py)
 # the falsified ends of delay_bracket_system (destabilizing periodic delays confirmed by
-# Floquet multipliers; docs/theory/lmi.md sections 3b and 8): delta = 0.5 -> 4.2186, 0.8 ->
-# 3.8507 (rate-limited bang-bang waves, searched above the certified value,
-# benchmarks/README.md; tests/test_bracket.py re-checks them)
-FALSIFIED_B = {0.1: EXACT_B, 0.5: 4.2186, 0.8: 3.8507}
+# Floquet multipliers; docs/theory/lmi.md sections 3b and 8): delta = 0.5 -> 4.2162, 0.8 ->
+# 3.8501 (rate-limited bang-bang waves, searched above the certified value,
+# benchmarks/README.md; tests/test_bracket.py re-checks one of the same family)
+FALSIFIED_B = {0.1: EXACT_B, 0.5: 4.2162, 0.8: 3.8501}
 
 
 # ------------------------------------------------------------------ the two lemmas
