@@ -17,7 +17,9 @@ For a constant delay (delta = 0) the falsified value is the exact delay margin
 (:func:`tvof_control.spectral.delay_margin`). Otherwise periodic signals are
 searched -- triangle waves of slope :math:`\pm\delta`, asymmetric sawtooth
 waves, trapezoidal (switched, jump-free) waves, sine waves -- over their period
-and height, and a periodic delay is destabilizing iff its Floquet multiplier
+and height, the best ones refined into rate-limited bang-bang waves (full-rate
+ramps and rests of optimized lengths, :mod:`~tvof_control.analysis.bangbang`),
+and a periodic delay is destabilizing iff its Floquet multiplier
 (spectral radius of the monodromy operator over one period) exceeds 1. The
 monodromy is computed by integrating the DDE over one period from every
 history basis vector (RK4 on a uniform grid, cubic Lagrange interpolation of
