@@ -139,13 +139,17 @@ def test_park_slacks_rebuild_the_bessel_legendre_blocks(N):
 
 
 # fixed delays on the benchmark (delta = 0.5, order 1): bessel-legendre N = 1 certifies up to
-# 2.4209 (docs/theory/lmi.md), generalized-rcc 2.438, delay-product 3.113 (bisection, 1e-2)
+# 2.4209 (docs/theory/lmi.md), generalized-rcc 2.438, delay-product 3.113 (bisection, 1e-2),
+# extended-product 3.2029 (tol 1e-3): 3.15 separates the last two
 @pytest.mark.parametrize("method,h,ok", [
     ("bessel-legendre", 2.43, False),
     ("generalized-rcc", 2.43, True),
     ("generalized-rcc", 2.50, False),
     ("delay-product", 3.05, True),
+    ("delay-product", 3.15, False),
     ("delay-product", 3.20, False),
+    ("extended-product", 3.15, True),
+    ("extended-product", 3.25, False),
 ])
 def test_benchmark_fixed_delays(method, h, ok):
     cert = lmi.certify_delay_system(A_B, AD_B, h, 0.5, method, order=1)
