@@ -4,7 +4,9 @@ Run from the repository root:
 
     python benchmarks/bench_lmi.py tables      # certified sigma per method / order / delta
     python benchmarks/bench_lmi.py timevarying # only the time-varying table (every method,
-                                               # falsified bound, ratio, seconds)
+                                               # falsified bound, ratio, seconds, load)
+    python benchmarks/bench_lmi.py timevarying --only delay-product:2,extended-product:2
+                                               # a subset of its rows
     python benchmarks/bench_lmi.py paper       # the paper's K1: conservatism, brackets
     python benchmarks/bench_lmi.py bracket     # delay brackets of the classic benchmark
     python benchmarks/bench_lmi.py speed [--ref main] [--repeat 3]
