@@ -17,7 +17,9 @@ For a constant delay (delta = 0) the falsified value is the exact delay margin
 (:func:`tvof_control.spectral.delay_margin`). Otherwise periodic signals are
 searched -- triangle waves of slope :math:`\pm\delta`, asymmetric sawtooth
 waves, trapezoidal (switched, jump-free) waves, sine waves -- over their period
-and height, and a periodic delay is destabilizing iff its Floquet multiplier
+and height, the best ones refined into rate-limited bang-bang waves (full-rate
+ramps and rests of optimized lengths, :mod:`~tvof_control.analysis.bangbang`),
+and a periodic delay is destabilizing iff its Floquet multiplier
 (spectral radius of the monodromy operator over one period) exceeds 1. The
 monodromy is computed by integrating the DDE over one period from every
 history basis vector (RK4 on a uniform grid, cubic Lagrange interpolation of
@@ -48,7 +50,9 @@ from ..errors import LMIOptionError, ShapeError
 from ..lmi import max_certified_delay, max_certified_delay_system
 from ..lmi.blocks import method_order
 from ..lmi.core import check_delay, check_lambda_range, check_number, check_square, check_tol
+from ..lmi.timevarying import TV_METHODS
 from ..spectral import characteristic_roots, delay_margin, observer_delay_margin
+from .bangbang import bang_bang_shape, refine_bang_bang
 
 __all__ = [
     "DelayBracket",
@@ -72,8 +76,10 @@ _MAX_N_LAMBDA = 100
 #: Most delay signals (families x periods x amplitudes) one bracket searches.
 _MAX_SIGNALS = 1000
 #: The quick falsification search (:meth:`tvof_control.Design.delay_report` and the
-#: delay-study figure use it): two families, the largest slope-limited height only.
-QUICK_SEARCH: dict[str, Any] = {"families": ("triangle", "trapezoid"), "amplitudes": (1.0,)}
+#: delay-study figure use it): two families, the largest slope-limited height only, no
+#: bang-bang refinement.
+QUICK_SEARCH: dict[str, Any] = {"families": ("triangle", "trapezoid"), "amplitudes": (1.0,),
+                                "refine": False}
 #: Named search settings of :func:`bracket_study` (options of :func:`delay_bracket`).
 SEARCHES: dict[str, dict[str, Any]] = {"full": {}, "quick": QUICK_SEARCH}
 
@@ -111,7 +117,9 @@ class DelayWitness:
     ----------
     kind : str
         ``"constant"``, ``"triangle"``, ``"sawtooth-up"``, ``"sawtooth-down"``,
-        ``"trapezoid"`` or ``"sine"``.
+        ``"trapezoid"``, ``"sine"`` or ``"bang-bang"`` (full-rate ramps and rests of
+        any lengths, the falsifier's refined shape:
+        :mod:`~tvof_control.analysis.bangbang`).
     tau_low, tau_high : float
         Range of the signal (``tau_high`` is the sigma it needs).
     period : float
@@ -208,7 +216,11 @@ class DelayWitness:
         else:
             shape = {"triangle": "triangle wave", "sawtooth-up": "sawtooth (fast rise)",
                      "sawtooth-down": "sawtooth (fast fall)",
-                     "trapezoid": "trapezoidal (switched) wave"}[self.kind]
+                     "trapezoid": "trapezoidal (switched) wave",
+                     "bang-bang": "rate-limited bang-bang wave"}[self.kind]
+            if self.kind == "bang-bang":
+                shape += (f" (ramps {self.rise:.4g}, rests {self.hold_high:.4g} at the top, "
+                          f"{self.hold_low:.4g} at the bottom)")
         return (f"{shape} tau in [{self.tau_low:.6g}, {self.tau_high:.6g}], period "
                 f"{self.period:.6g}, |tau'| <= {self.max_rate:.4g}, Floquet multiplier "
                 f"{self.multiplier:.6g}{lam}")
@@ -228,7 +240,7 @@ class DelayWitness:
             return f"constant delay {self.tau_high:.3g}"
         shape = {"triangle": "triangle wave", "sawtooth-up": "sawtooth (fast rise)",
                  "sawtooth-down": "sawtooth (fast fall)", "trapezoid": "trapezoidal wave",
-                 "sine": "sine wave"}[self.kind]
+                 "sine": "sine wave", "bang-bang": "bang-bang wave"}[self.kind]
         return (f"{shape} in [{self.tau_low:.3g}, {self.tau_high:.3g}], period "
                 f"{self.period:.3g}")
 
@@ -391,8 +403,9 @@ class _Search:
     """
 
     def __init__(self, A, Ad, delta, omega, resolution, tol, lam=None, families=FAMILIES,
-                 periods=_PERIODS, heights=_HEIGHTS, fractions=(1.0, 0.5)):
+                 periods=_PERIODS, heights=_HEIGHTS, fractions=(1.0, 0.5), refine=True):
         self.A, self.Ad, self.delta, self.lam = A, Ad, delta, lam
+        self.refine = refine
         self.omega = omega
         self.resolution, self.tol = resolution, tol
         self.families, self.periods = families, periods
@@ -460,18 +473,47 @@ class _Search:
                         break
                 if not moved:
                     step /= 2
-            w = self._confirm(kind, T, frac, th, bound)
+            def build(x, kind=kind, T=T, frac=frac):
+                return self.shape(kind, T, x, frac)
+
+            if self.refine:
+                th, build = self._bang_bang(self.shape(kind, T, th, frac), th, floor, build)
+            w = self._confirm(build, th, bound)
             if w is not None:
                 return w
         return None
 
-    def _confirm(self, kind, T, frac, th, bound) -> DelayWitness | None:
+    def bang_bang(self, x: float, s: tuple[float, float, float]) -> DelayWitness:
+        """The rate-limited bang-bang signal of height x and durations s."""
+        return DelayWitness("bang-bang", **bang_bang_shape(x, self.delta, *s), lam=self.lam)
+
+    def _bang_bang(self, w: DelayWitness, th: float, floor: float, build):
+        """Refine a threshold signal w into the best full-rate ramps-and-rests shape.
+
+        Start: w's amplitude at the full rate, the rest of its period split into two
+        equal rests (a triangle of full slope is itself). Returns (threshold, builder)
+        of the better of the two."""
+        amp = w.tau_high - w.tau_low
+        if amp <= 0:
+            return th, build
+        ramp = amp / self.delta
+        rest = max(0.0, 0.5 * (w.period - 2 * ramp))
+        def growth(x, s):
+            w = self.bang_bang(x, s)
+            return math.log(self.rho(w)) / w.period
+
+        h, s = refine_bang_bang(growth, (ramp, rest, rest), floor, th, self.tol)
+        if h < th:
+            return h, lambda x, s=s: self.bang_bang(x, s)
+        return th, build
+
+    def _confirm(self, build, th, bound) -> DelayWitness | None:
         """Step the height up from the threshold until the refined criterion holds."""
         x = th
         for _ in range(8):
             if x >= bound:
                 return None
-            w = self.shape(kind, T, x, frac)
+            w = build(x)
             ok, r2, err = _confirmed(self.A, self.Ad, w, self.resolution)
             if ok:
                 return DelayWitness(w.kind, w.tau_low, w.tau_high, w.period, w.rise, w.fall,
@@ -564,7 +606,7 @@ def _label(method: str, order: int | None, given: bool) -> str:
     """Name of what certified the lower end ("given" when the caller supplied it)."""
     if given:
         return "given"
-    if method in ("bessel-legendre", "generalized-rcc", "delay-product"):
+    if method == "bessel-legendre" or method in TV_METHODS:
 
         return f"{method} N={method_order(method, order)}"  # order None: the default
     return method
@@ -646,7 +688,7 @@ def delay_bracket_system(
     Ad: Any,
     delta: float | None,
     *,
-    method: str = "delay-product",
+    method: str = "extended-product",
     order: int | None = 2,
     tol: float = 1e-3,
     resolution: int = _RESOLUTION,
@@ -655,6 +697,7 @@ def delay_bracket_system(
     amplitudes: Sequence[float] = (1.0, 0.5),
     certified: float | None = None,
     solver: str | None = None,
+    refine: bool = True,
 ) -> DelayBracket:
     r"""Bracket the largest stable delay bound of :math:`\dot x = Ax + A_dx(t-\tau(t))`.
 
@@ -665,8 +708,8 @@ def delay_bracket_system(
         Bound on :math:`|\dot\tau|` (0: constant delay; None: unknown, searched
         with slopes up to 0.999).
     method, order : str, int
-        The LMI of the certified end (default ``"delay-product"`` of order 2, the
-        strongest LMI whose search takes well under 120 s on a 2 x 2 system,
+        The LMI of the certified end (default ``"extended-product"`` of order 2, the
+        strongest LMI whose search takes under 120 s on a 2 x 2 system,
         ``benchmarks/README.md``; for a constant delay it is the Bessel-Legendre
         LMI of order 2).
     tol : float
@@ -686,6 +729,10 @@ def delay_bracket_system(
         higher than the certified bound are searched (lower ones cannot
         destabilize).
     solver : str, optional
+    refine : bool, default True
+        Refine the best threshold signals into rate-limited bang-bang waves
+        (:mod:`~tvof_control.analysis.bangbang`: full-rate ramps and rests of
+        optimized lengths; a few hundred more Floquet evaluations).
 
     Returns
     -------
@@ -727,7 +774,7 @@ def delay_bracket_system(
     cert_obj = None
     given = certified is not None
     _check_given(certified, margin)
-    if delta == 0 and method in ("generalized-rcc", "delay-product"):
+    if delta == 0 and method in TV_METHODS:
         method = "bessel-legendre"  # the same LMI for a constant delay (theory/lmi 3b)
     if certified is None:
         res = max_certified_delay_system(A, Ad, delta, method, order=order,
@@ -737,13 +784,13 @@ def delay_bracket_system(
     label = _label(method, order, given)
     wit, fals, nev = _falsify(A, Ad, delta, margin, tol, resolution, tuple(families), None,
                               floor=certified, periods=tuple(periods),
-                              fractions=tuple(amplitudes))
+                              fractions=tuple(amplitudes), refine=bool(refine))
     return DelayBracket(certified, fals, wit, method=label, delta=delta, exact_margin=margin,
                         searched=nev, seconds=time.perf_counter() - t0, certificate=cert_obj)
 
 
 def _falsify(A, Ad, delta, margin, tol, resolution, families, lam, bound=None, floor=0.0,
-             periods=_PERIODS, fractions=(1.0, 0.5)):
+             periods=_PERIODS, fractions=(1.0, 0.5), refine=True):
     """(witness, falsified, evaluations) for one system."""
     bound = margin if bound is None else bound
     const = (DelayWitness("constant", margin, margin, lam=lam,
@@ -754,7 +801,7 @@ def _falsify(A, Ad, delta, margin, tol, resolution, families, lam, bound=None, f
     rate = 0.999 if delta is None else delta
     omega = _critical_omega(A, Ad, margin)
     s = _Search(A, Ad, rate, omega, resolution, tol, lam, families, periods,
-                fractions=fractions)
+                fractions=fractions, refine=refine)
     # The monodromy matrices are small (tens to hundreds of rows): BLAS threads only
     # contend there (measured 6x slower with the default threads on a loaded 2-core
     # machine), so the search runs on one.
@@ -783,6 +830,7 @@ def delay_bracket(
     amplitudes: Sequence[float] = (1.0, 0.5),
     certified: float | None = None,
     solver: str | None = None,
+    refine: bool = True,
 ) -> DelayBracket:
     r"""Bracket the largest stable delay bound of the observer error systems.
 
@@ -801,8 +849,8 @@ def delay_bracket(
         Bounds of the Laplacian eigenvalues, ``0 < lambda_min <= lambda_max``.
     delta : float or None
         Bound on :math:`|\dot\tau|` (0: constant delay; None: unknown).
-    method, order, tol, resolution, families, periods, amplitudes, certified, solver : optional
-        As in :func:`delay_bracket_system`.
+    method, order, tol, resolution, families, periods, amplitudes, certified, solver, refine
+        As in :func:`delay_bracket_system` (optional).
     n_lambda : int
         Lambdas searched besides the one of the exact margin (>= 2: the ends).
 
@@ -846,7 +894,8 @@ def delay_bracket(
         certified, cert_obj = res.sigma, res.certificate
     label = _label(method, order, given)
     lam0 = float(lam_star) if math.isfinite(margin) else hi
-    opts = {"floor": certified, "periods": tuple(periods), "fractions": tuple(amplitudes)}
+    opts = {"floor": certified, "periods": tuple(periods), "fractions": tuple(amplitudes),
+            "refine": bool(refine)}
     wit, fals, nev = _falsify(S, -lam0 * K1, delta, margin, tol, resolution, tuple(families),
                               lam0, **opts)
     if delta != 0 and math.isfinite(fals):
