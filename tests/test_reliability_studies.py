@@ -4,6 +4,7 @@ name the store or the address."""
 
 from __future__ import annotations
 
+import itertools
 import os
 import subprocess
 import sys
@@ -14,7 +15,7 @@ import pytest
 import study_cases as cases
 
 from tvof_control.errors import TVOFError
-from tvof_control.studies import Study
+from tvof_control.studies import LatinHypercube, RandomUniform, Study
 from tvof_control.studies.errors import StudyError, StudyStoreError, StudyWarning
 from tvof_control.studies.files import ScenarioFile, read_study_file
 from tvof_control.studies.validation import MAX_POINTS, MAX_WORKERS_PER_CPU, connect_scheduler
@@ -604,3 +605,54 @@ def test_timeout_in_a_process_pool():
     err = ds.error.values.ravel()[1]
     assert err.startswith("timeout:") and "stopped in build" in err
     assert 0.5 <= float(ds.wall_time.values.ravel()[1]) < 20     # the 60 s sleep cut short
+
+
+# ------------------------------------------------ samples, samplers, keys (review classes)
+def _ex1(params, seed):
+    return cases.tiny_build()(params, seed)
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"seeds": [2**70]}, r"seeds\[0\] must be an integer in 0\.\.9223372036854775807"),
+    ({"n_samples": 3, "sampler": lambda: 1}, r"sampler must be callable as sampler\(n, seed"),
+    ({"n_samples": 3, "sampler": lambda n, seed: 1 / 0},
+     "the sampler raised ZeroDivisionError"),
+    ({"n_samples": 2, "sampler": lambda n, seed: 5}, "the sampler returned int"),
+    ({"samples": [{"a": float("nan")}]}, r"samples\[0\]\['a'\] = nan is not finite"),
+    ({"samples": [{"a": 1j}]}, r"samples\[0\]\['a'\] = 1j is complex"),
+    ({"samples": [{"a": 1}, {"a": 1.0}]}, r"samples\[1\] repeats samples\[0\]"),
+    ({"samples": [{"a/b": 1}]}, "key 'a/b' is not usable"),
+    ({"grid": {".zattrs": [1]}}, "key '.zattrs' is not usable"),
+    ({"grid": {"a ": [1]}}, "key 'a ' is not usable"),
+    ({"grid": {"a": [1]}, "name": 5}, "name must be a non-empty string"),
+])
+def test_samples_samplers_seeds_keys_and_names_are_checked_like_the_grid(kwargs, match):
+    with pytest.raises(StudyError, match=match):
+        Study(_ex1, **kwargs)
+
+
+def test_an_endless_sampler_and_a_huge_samples_list_are_not_read_to_the_end(monkeypatch):
+    import tvof_control.studies.validation as validation
+
+    with pytest.raises(StudyError, match="repeats"):       # read n + 1 items, then refused
+        Study(_ex1, n_samples=3, sampler=lambda n, seed: iter(lambda: {"a": 1.0}, None))
+    monkeypatch.setattr(validation, "MAX_POINTS", 1000)    # the cap, made small to be quick
+    endless = ({"a": float(i)} for i in itertools.count())
+    with pytest.raises(StudyError, match="more than 1000 samples"):
+        Study(_ex1, samples=endless)
+
+
+@pytest.mark.parametrize(("call", "match"), [
+    (lambda: RandomUniform({"a": (0, 1)})(10**10, seed=0), r"n_samples must be an integer in"),
+    (lambda: RandomUniform({"a": (0, 1)})(2.5, seed=0), "non-integers are refused"),
+    (lambda: LatinHypercube({"a": (0, 1)})(2, seed=1.5), "seed must be an integer"),
+    (lambda: RandomUniform({"a": ("0", "1")}), "must be a pair of real numbers"),
+    (lambda: LatinHypercube({"a": (False, True)}), "must be a pair of real numbers"),
+    (lambda: RandomUniform({"a": (1, 2)}, log="a"), "log must be a list of bound names"),
+    (lambda: RandomUniform({"a": (-1e308, 1e308)}), "finite width"),
+])
+def test_samplers_refuse_what_they_would_truncate_or_overflow(call, match):
+    with pytest.raises(StudyError, match=match):
+        call()
+    draws = LatinHypercube({"a": (0.0, 1.0)})(4, seed=0)
+    assert len(draws) == 4 and all(0 <= d["a"] <= 1 for d in draws)

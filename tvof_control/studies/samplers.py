@@ -11,12 +11,14 @@ study's hash records the bounds, not just the class name.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
 
 from .errors import StudyError
+from .validation import MAX_POINTS, MAX_SEED, check_count
 
 __all__ = ["LatinHypercube", "RandomUniform"]
 
@@ -29,14 +31,21 @@ class _BoxSampler:
         if not isinstance(bounds, Mapping) or not bounds:
             raise StudyError(f"{type(self).__name__} needs bounds={{name: (lo, hi), ...}}")
         self.bounds: dict[str, tuple[float, float]] = {}
+        if isinstance(log, (str, bytes)) or not isinstance(log, Iterable):
+            raise StudyError(f"log must be a list of bound names, got {log!r:.60}")
         self.log = tuple(log)
         for k, v in bounds.items():
-            try:
-                lo, hi = (float(x) for x in v)
-            except (TypeError, ValueError):
-                raise StudyError(f"bounds[{k!r}] must be a pair (lo, hi), got {v!r}") from None
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-                raise StudyError(f"bounds[{k!r}] must be finite with lo < hi, got ({lo}, {hi})")
+            pair = list(v) if isinstance(v, (list, tuple)) else None
+            if pair is None or len(pair) != 2 or not all(
+                    isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+                    for x in pair):
+                raise StudyError(f"bounds[{k!r}] must be a pair of real numbers (lo, hi), got "
+                                 f"{v!r:.60}")
+            lo, hi = (float(x) for x in pair)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi
+                    and math.isfinite(hi - lo)):
+                raise StudyError(f"bounds[{k!r}] must be finite with lo < hi (and a finite "
+                                 f"width), got ({lo}, {hi})")
             if k in self.log and lo <= 0:
                 raise StudyError(f"bounds[{k!r}] must be positive to be sampled in log scale")
             self.bounds[str(k)] = (lo, hi)
@@ -49,10 +58,9 @@ class _BoxSampler:
 
     def __call__(self, n: int, seed: int) -> list[dict[str, float]]:
         """``n`` parameter dicts drawn with ``seed``."""
-        n = int(n)
-        if n < 1:
-            raise StudyError(f"n_samples must be >= 1, got {n}")
-        u = self._unit(n, int(seed))
+        n = check_count(n, "n_samples", minimum=1, maximum=MAX_POINTS)
+        seed = check_count(seed, "seed", minimum=0, maximum=MAX_SEED)
+        u = self._unit(n, seed)
         out = [dict.fromkeys(self.bounds, 0.0) for _ in range(n)]
         for j, (k, (lo, hi)) in enumerate(self.bounds.items()):
             if k in self.log:

@@ -14,6 +14,8 @@ optional zarr store from which an interrupted run resumes. See :doc:`/studies`.
 from __future__ import annotations
 
 import contextlib
+import inspect
+import itertools
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -47,6 +49,7 @@ from .validation import (
     check_flag,
     check_grid,
     check_options,
+    check_samples,
     check_seeds,
     check_workers,
     connect_scheduler,
@@ -99,6 +102,28 @@ def _coordinate(values: list[Any]) -> tuple[list[Any], bool]:
     if len(kinds) == 1 and kinds != {"o"}:
         return list(values), False
     return [canonical_json(v) for v in values], True
+
+
+def _draw_samples(sampler: Callable[..., Any], n: int, seed: int) -> list[Any]:
+    """``sampler(n, seed=seed)``, its signature checked first, its errors named, and at
+    most n + 1 of its items read (an endless generator is not listed)."""
+    try:
+        inspect.signature(sampler).bind(n, seed=seed)
+    except TypeError as exc:
+        raise StudyError(f"sampler must be callable as sampler(n, seed=...); "
+                         f"{getattr(sampler, '__name__', 'sampler')} cannot be ({exc})") from None
+    except ValueError:
+        pass  # a builtin without a signature: called as it is
+    try:
+        drawn = sampler(n, seed=seed)
+        if isinstance(drawn, (str, bytes, Mapping)) or not isinstance(drawn, Iterable):
+            raise StudyError(f"the sampler returned {type(drawn).__name__} "
+                             f"{str(drawn)[:60]!r}, not a list of parameter dicts")
+        return list(itertools.islice(drawn, n + 1))
+    except (StudyError, KeyboardInterrupt):
+        raise
+    except Exception as exc:
+        raise StudyError(f"the sampler raised {type(exc).__name__}: {exc}") from exc
 
 
 def _options_mapping(v: Any, name: str) -> dict[str, Any]:
@@ -191,7 +216,11 @@ class Study:
         sample_seed = check_count(sample_seed, "sample_seed", minimum=0)
         seeds = check_seeds(seeds)
         self.build = build
-        self.name = str(name) if name is not None else getattr(build, "__name__", "study")
+        if name is not None and (not isinstance(name, str) or not name or "\x00" in name
+                                 or len(name) > 200):
+            raise StudyError(f"name must be a non-empty string of at most 200 characters "
+                             f"without NUL, got {type(name).__name__} {str(name)[:60]!r}")
+        self.name = name if name is not None else str(getattr(build, "__name__", "study"))
         # -- grid
         self.grid: dict[str, list[Any]] = {}
         for k, vals in (grid or {}).items():
@@ -218,7 +247,7 @@ class Study:
             if sampler is None or not callable(sampler):
                 raise StudyError("n_samples needs sampler=..., a callable sampler(n, seed) -> "
                                  "list of parameter dicts (e.g. LatinHypercube)")
-            drawn = sampler(int(n_samples), seed=int(sample_seed))
+            drawn = _draw_samples(sampler, int(n_samples), int(sample_seed))
             self.samples = self._check_samples(drawn, "sampler output")
             if len(self.samples) != int(n_samples):
                 raise StudyError(f"the sampler returned {len(self.samples)} samples for "
@@ -276,14 +305,12 @@ class Study:
 
     # -- definition ----------------------------------------------------------------------
     def _check_samples(self, samples: Any, what: str) -> list[dict[str, Any]]:
-        rows = list(samples)
+        rows = check_samples(samples, what)
         if not rows:
             raise StudyError(f"{what} is empty")
         keys = None
         out = []
         for j, row in enumerate(rows):
-            if not isinstance(row, Mapping):
-                raise StudyError(f"{what}[{j}] must be a dict of parameters, got {row!r:.60}")
             if keys is None:
                 keys = list(row)
             elif set(row) != set(keys):

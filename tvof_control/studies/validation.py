@@ -59,6 +59,8 @@ RESERVED_NAMES = ("seed", "sample", "time", "output", "point", "column", "status
 MAX_POINTS = 10**7
 #: Most seeds of one study.
 MAX_SEEDS = 10**6
+#: Largest seed (numpy's generators take seeds up to 2**63 - 1 as C longs elsewhere).
+MAX_SEED = 2**63 - 1
 #: Worker processes per CPU at most (the CLI's cap, now the API's).
 MAX_WORKERS_PER_CPU = 8
 #: Most samples of a history metric's time grid.
@@ -109,8 +111,7 @@ def check_grid(grid: Any) -> dict[str, list[Any]]:
     out: dict[str, list[Any]] = {}
     total = 1
     for k, vals in grid.items():
-        if not isinstance(k, str) or not k:
-            raise StudyError(f"grid keys must be non-empty strings, got {k!r}")
+        check_key(k, "grid")
         if k in RESERVED_NAMES:
             raise StudyError(f"grid key {k!r} is reserved (reserved: {', '.join(RESERVED_NAMES)})")
         if isinstance(vals, (str, bytes, Mapping)) or not isinstance(vals, Iterable):
@@ -161,7 +162,49 @@ def check_seeds(seeds: Any) -> list[int]:
     for j, s in enumerate(seeds):
         if j >= MAX_SEEDS:
             raise StudyError(f"seeds has more than {MAX_SEEDS} seeds; refused")
-        out.append(check_count(s, f"seeds[{j}]", minimum=0))
+        out.append(check_count(s, f"seeds[{j}]", minimum=0, maximum=MAX_SEED))
+    return out
+
+
+def check_key(k: Any, where: str) -> str:
+    """A grid or sample key: a non-empty string without zarr path characters ('/', NUL,
+    a leading '.') or surrounding whitespace (two keys differing only by it would look
+    alike in every table)."""
+    if not isinstance(k, str) or not k:
+        raise StudyError(f"{where} keys must be non-empty strings, got {k!r}")
+    if "/" in k or "\x00" in k or k.startswith(".") or k != k.strip() or len(k) > 200:
+        raise StudyError(f"{where} key {k!r} is not usable: keys are at most 200 characters, "
+                         "without '/', NUL, a leading '.' or surrounding whitespace")
+    return k
+
+
+def check_samples(rows: Any, what: str) -> list[dict[str, Any]]:
+    """A list of parameter dicts (at most MAX_POINTS, read lazily), every value a finite
+    real number, a string or a boolean, no point twice."""
+    if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, Iterable):
+        raise StudyError(f"{what} must be a list of parameter dicts, got {str(rows)[:60]!r}")
+    out: list[dict[str, Any]] = []
+    seen: dict[tuple[Any, ...], int] = {}
+    for j, row in enumerate(rows):
+        if j >= MAX_POINTS:
+            raise StudyError(f"{what} has more than {MAX_POINTS} samples; refused before "
+                             "reading the rest")
+        if not isinstance(row, Mapping):
+            raise StudyError(f"{what}[{j}] must be a dict of parameters, got {row!r:.60}")
+        for k, v in row.items():
+            check_key(k, f"{what}[{j}]")
+            if isinstance(v, numbers.Complex) and not isinstance(v, numbers.Real):
+                raise StudyError(f"{what}[{j}][{k!r}] = {v!r} is complex; sampled values are "
+                                 "real numbers, strings or booleans")
+            if isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)) \
+                    and not math.isfinite(float(v)):
+                raise StudyError(f"{what}[{j}][{k!r}] = {v!r} is not finite")
+        key = tuple(sorted((k, _value_key(v)) for k, v in row.items()))
+        if key in seen:
+            raise StudyError(f"{what}[{j}] repeats {what}[{seen[key]}] (equal numbers such as "
+                             "1 and 1.0 are one value)")
+        seen[key] = j
+        out.append(dict(row))
     return out
 
 
