@@ -55,6 +55,7 @@ import numpy as np
 
 from ..errors import CertificateError, LMIError, LMIOptionError, TVOFError  # noqa: F401 - re-exported
 from ..utils.jsonio import to_json
+from . import dwell_blocks as _dwell
 from . import timevarying as _tv
 from .blocks import (
     LYAPUNOV,
@@ -143,7 +144,15 @@ class Certificate:
     system : dict
         What was certified: ``{"kind": "observer", "lambda_range": [lo, hi]}`` or
         ``{"kind": "system", "labels": [...]}``; with the matrices themselves
-        (``S``, ``K1`` or ``A``, ``Ad``) for display in :meth:`to_latex`.
+        (``S``, ``K1`` or ``A``, ``Ad``) for display in :meth:`to_latex`; a
+        dwell-time certificate also carries the Laplacians ``L`` (shape (P, N, N)).
+    switching : dict
+        The switching class a dwell-time certificate covers (empty otherwise, see
+        :attr:`switching_class`): ``{"class": "dwell", "dwell": T_d, "alpha": 0.0,
+        "mu": 1.0, "pieces": K, "labels": [...], "eigenvalues": [[...], ...],
+        "functional": "clock-dependent"}`` -- every switching signal among the
+        topologies ``L`` whose switch instants are at least ``T_d`` apart
+        (:doc:`/theory/lmi`, section 6b).
 
     Examples
     --------
@@ -191,8 +200,23 @@ class Certificate:
     augmented: bool = True
     system: dict[str, Any] = field(default_factory=dict)
     lyapunov: str = "common"
+    switching: dict[str, Any] = field(default_factory=dict)
 
     # ------------------------------------------------------------------ views
+
+    @property
+    def switching_class(self) -> str:
+        """Which switching signals the certificate covers.
+
+        ``"arbitrary"`` (one functional for every lambda: any switching among
+        topologies with spectra in the range), ``"fixed topology"`` (the
+        parameter-dependent functional: no switching) or ``"dwell >= T_d"`` (a
+        dwell-time certificate: switching among its topologies with switch instants
+        at least T_d apart).
+        """
+        if self.switching.get("class") == "dwell":
+            return f"dwell >= {float(self.switching.get('dwell', float('nan'))):g}"
+        return "arbitrary" if self.lyapunov == "common" else "fixed topology"
 
     @property
     def worst_margin(self) -> float:
@@ -220,6 +244,12 @@ class Certificate:
             f"  solver {self.solver} ({self.status}), {self.solve_time * 1e3:.1f} ms, "
             f"vertices: {', '.join(self.vertices)}",
         ]
+        if self.switching.get("class") == "dwell":
+            sw = self.switching
+            lines.insert(1, f"  switching: dwell time >= {sw.get('dwell')} among "
+                            f"{len(sw.get('eigenvalues') or [])} topologies (clock-dependent "
+                            f"functional, {sw.get('pieces')} pieces, alpha={sw.get('alpha')}, "
+                            f"mu={sw.get('mu')})")
         for name, val in self.margin.items():
             sign = "max eig" if name.startswith("LMI") else "min eig"
             lines.append(f"  {name:<28s} {sign} {val: .3e}")
@@ -300,6 +330,11 @@ class Certificate:
     def _blocks_for_display(self) -> list[tuple[str, str, np.ndarray]]:
         try:
             sysm = self.system
+            if self.switching.get("class") == "dwell":
+                blocks, _ = _dwell.rebuild_dwell_blocks(
+                    self, finite_square(sysm["S"], "S"), finite_square(sysm["K1"], "K1"),
+                    check_lk_matrices)
+                return [b for b in blocks if b[1] == "negative"]
             if sysm.get("kind") == "observer" and "S" in sysm:
                 verts = self.rebuild_vertices(sysm["S"], sysm["K1"])
             elif sysm.get("kind") == "system" and "A" in sysm:
@@ -376,6 +411,7 @@ class Certificate:
             "alpha": float(self.alpha), "decay_rate": float(self.decay_rate),
             "augmented": bool(self.augmented), "delay_model": self.delay_model,
             "lyapunov": self.lyapunov,
+            "switching": to_json(self.switching, complex_as="repr"),
             "vertices": list(self.vertices),
             "margin": {k: float(v) for k, v in self.margin.items()},
             "solve_time": float(self.solve_time), "system": sysm,
@@ -490,6 +526,7 @@ class Certificate:
                 details=dict(meta.get("details") or {}), order=int(meta["order"]),
                 alpha=float(meta["alpha"]), augmented=bool(meta["augmented"]), system=system,
                 lyapunov=str(meta.get("lyapunov", "common")),
+                switching=dict(meta.get("switching") or {}),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise CertificateError(f"{p}: inconsistent certificate ({exc!r})") from exc
@@ -538,7 +575,7 @@ def _latex_matrix(M: np.ndarray, digits: int, max_size: int) -> str:
 
 def _system_arrays(system: dict[str, Any]) -> dict[str, np.ndarray]:
     out = {}
-    for k in ("S", "K1", "A", "Ad"):
+    for k in ("S", "K1", "A", "Ad", "L"):
         if k in system:
             v = system[k]
             out[k] = np.asarray(v, dtype=float) if not isinstance(v, list) else np.stack(v)
@@ -684,6 +721,8 @@ def verify_certificate(cert: Certificate, M1: Any = None, M2: Any = None, *,
                                "matrices for a paper-class certificate")
     if cert.method not in METHODS:
         raise CertificateError(f"unknown certificate method {cert.method!r}; one of {METHODS}")
+    if isinstance(cert.switching, dict) and cert.switching.get("class") == "dwell":
+        return _verify_dwell(cert, M1, M2, lambda_range)
     if cert.lyapunov not in LYAPUNOV:
         raise CertificateError(f"unknown functional {cert.lyapunov!r}; one of {LYAPUNOV}")
     check_claims(cert)  # every claimed parameter, before anything is rebuilt from it
@@ -708,6 +747,20 @@ def verify_certificate(cert: Certificate, M1: Any = None, M2: Any = None, *,
                             cert.lyapunov)
     return verification_of(blocks, mats, f"{cert.label} LMI at sigma={cert.sigma:g}, "
                                          f"delta={cert.delta}")
+
+
+def _verify_dwell(cert: Certificate, S: Any, K1: Any, lambda_range: Any) -> Verification:
+    """:func:`verify_certificate` of a dwell-time certificate (its own Laplacians)."""
+    check_claims(cert)
+    if lambda_range is not None:
+        raise CertificateError("lambda_range does not apply to a dwell-time certificate: it "
+                               "covers its own topologies (system['L'])")
+    S = finite_square(S, "S")
+    K1 = finite_square(K1, "K1", S.shape[0])
+    blocks, mats = _dwell.rebuild_dwell_blocks(cert, S, K1, check_lk_matrices)
+    return verification_of(blocks, mats, f"{cert.label} dwell-time LMI (dwell >= "
+                                         f"{cert.switching['dwell']:g}) at sigma="
+                                         f"{cert.sigma:g}, delta={cert.delta}")
 
 
 def verification_of(blocks: Sequence[tuple[str, str, np.ndarray]],
