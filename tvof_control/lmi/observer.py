@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import cvxpy as cp
@@ -47,6 +47,7 @@ from .core import (
     solve,
     value_of,
 )
+from .dwell import certify_observer_dwell, check_switching, max_certified_delay_dwell
 from .estimates import DEFAULT_MAX_SECONDS, check_search_budget
 from .problem import DelaySearch, LMIProblem, _make_variables, _phi_paper
 from .search import _bisect, _check_search_options, _max_delay, _run_search, _warm_bracket
@@ -68,6 +69,10 @@ def certify_observer_gain(
     solver: str | None = None,
     augmented: bool = True,
     lyapunov: str = "common",
+    switching: str = "arbitrary",
+    laplacians: Sequence[Any] | None = None,
+    dwell: float | None = None,
+    pieces: int | None = None,
 ) -> Certificate:
     r"""Certify the observer error :math:`\dot\eta = S\eta - \lambda K_1\eta(t-\tau)`.
 
@@ -96,6 +101,19 @@ def certify_observer_gain(
         spectra in the range. ``"parameter-dependent"``: LK matrices affine in
         lambda, less conservative, valid for every FIXED topology with spectrum
         in the range (not under switching); needs ``alpha = 0``.
+    switching : {"arbitrary", "dwell"}
+        ``"arbitrary"`` (default): the functional above. ``"dwell"``: the
+        mode- and clock-dependent functional of
+        :func:`~tvof_control.lmi.dwell.certify_observer_dwell` (valid for every
+        switching signal among ``laplacians`` with switch instants at least
+        ``dwell`` apart; ``lambda_range`` must contain their eigenvalues,
+        ``method`` of the Bessel-Legendre family, ``alpha = 0``).
+    laplacians : sequence of array_like, optional
+        ``switching="dwell"``: :math:`L^F` of every topology.
+    dwell : float, optional
+        ``switching="dwell"``: the dwell time :math:`T_d > 0`.
+    pieces : int, optional
+        ``switching="dwell"``: linear pieces of the clock-dependent matrices.
 
     Returns
     -------
@@ -105,7 +123,9 @@ def certify_observer_gain(
     ------
     DelayError, ShapeError, LMIOptionError
         As in :func:`certify_delay_system`; and a lambda range that is not
-        ``0 < lambda_min <= lambda_max``.
+        ``0 < lambda_min <= lambda_max``; ``laplacians``/``dwell`` without
+        ``switching="dwell"`` or the reverse; a Laplacian eigenvalue outside
+        ``lambda_range``.
 
     Examples
     --------
@@ -122,9 +142,23 @@ def certify_observer_gain(
     False
     """
     solver = check_solver(solver)
+    if check_switching(switching, laplacians, dwell, lyapunov, alpha) == "dwell":
+        _check_dwell_range(laplacians, lambda_range)
+        return certify_observer_dwell(S, K1, laplacians, dwell, sigma, delta,
+                                      method, order=order, pieces=pieces, solver=solver)
     lmi = _observer_problem(S, K1, lambda_range, sigma, delta, method, order, alpha, augmented,
                             lyapunov=lyapunov)
     return lmi.solve(solver)
+
+
+def _check_dwell_range(laplacians, lambda_range) -> None:
+    """The Laplacians' eigenvalues must lie in the lambda range the caller names."""
+    lo, hi = check_lambda_range(lambda_range)
+    for j, L in enumerate(laplacians):
+        w = np.linalg.eigvalsh(0.5 * (np.asarray(L, dtype=float) + np.asarray(L, dtype=float).T))
+        if w[0] < lo * (1 - 1e-9) or w[-1] > hi * (1 + 1e-9):
+            raise LMIOptionError(f"laplacians[{j}] has eigenvalues in [{w[0]:.6g}, {w[-1]:.6g}], "
+                                 f"outside lambda_range [{lo:.6g}, {hi:.6g}]")
 
 
 def _observer_problem(S, K1, lambda_range, sigma, delta, method, order, alpha, augmented,
@@ -161,6 +195,10 @@ def max_certified_delay(
     lyapunov: str = "common",
     full_output: bool = False,
     max_seconds: float | None = DEFAULT_MAX_SECONDS,
+    switching: str = "arbitrary",
+    laplacians: Sequence[Any] | None = None,
+    dwell: float | None = None,
+    pieces: int | None = None,
 ) -> float | DelaySearch:
     """Largest sigma (to ``tol``, from below) for which the observer LMI is feasible.
 
@@ -198,6 +236,11 @@ def max_certified_delay(
         Budget of the search: its time is estimated from the size of the SDP
         before anything is built (:mod:`tvof_control.lmi.estimates`) and a search
         estimated above it is refused (None: no limit).
+    switching, laplacians, dwell, pieces
+        ``switching="dwell"``: the dwell-time functional
+        (:func:`~tvof_control.lmi.dwell.max_certified_delay_dwell`, capped by the
+        exact margin of the topologies' eigenvalues; ``max_seconds`` does not
+        apply). See :func:`certify_observer_gain`.
 
     Returns
     -------
@@ -221,6 +264,11 @@ def max_certified_delay(
     solver = check_solver(solver)
     check_method(method, order)
     check_lambda_range(lambda_range)
+    if check_switching(switching, laplacians, dwell, lyapunov) == "dwell":
+        _check_dwell_range(laplacians, lambda_range)
+        return max_certified_delay_dwell(S, K1, laplacians, dwell, delta, method, order=order,
+                                         pieces=pieces, tol=tol, sigma_max=sigma_max,
+                                         solver=solver, full_output=full_output)
     augmented = check_flag(augmented, "augmented")
     full_output = check_flag(full_output, "full_output")
     lo_, hi_ = check_lambda_range(lambda_range)
@@ -374,6 +422,10 @@ def observer_gain(
     certify_method: str | None = None,
     tol: float = 1e-3,
     solver: str | None = None,
+    switching: str = "arbitrary",
+    laplacians: Sequence[Any] | None = None,
+    dwell: float | None = None,
+    pieces: int | None = None,
 ) -> tuple[np.ndarray, Certificate]:
     r"""Synthesize the observer gain K1 (Algorithm 1, step 4) and certify it.
 
@@ -423,6 +475,13 @@ def observer_gain(
     tol : float
         Bisection tolerance for the two optimizing objectives (> 0).
     solver : str, optional
+    switching, laplacians, dwell, pieces
+        ``switching="dwell"``: K1 is synthesized as above (the common functional)
+        and certified with the dwell-time functional
+        (:func:`~tvof_control.lmi.dwell.certify_observer_dwell`, for every switching
+        signal among ``laplacians`` with switch instants at least ``dwell`` apart),
+        whose certificate is returned; ``certify_method`` must then be of the
+        Bessel-Legendre family and ``objective`` not ``"decay_rate"``.
 
     Returns
     -------
@@ -461,6 +520,13 @@ def observer_gain(
     """
     spec = _gain_spec(S, lambda_range, sigma, delta, method, objective, order, alpha,
                       gain_bound, eps_grid, certify_method, tol, solver)
+    if check_switching(switching, laplacians, dwell, "common", alpha) == "dwell":
+        if spec.objective == "decay_rate":
+            raise LMIOptionError("switching='dwell' certifies convergence (alpha = 0); "
+                                 "objective='decay_rate' needs switching='arbitrary'")
+        _check_dwell_range(laplacians, lambda_range)
+        spec = replace(spec, dwell=(tuple(np.asarray(L, dtype=float) for L in laplacians),
+                                    dwell, pieces))
     return _OBJECTIVES[spec.objective](spec)
 
 
@@ -487,6 +553,7 @@ class _GainSpec:
     corder: int | None
     cN: int
     eps_order: list[float]  # the eps line search, nearest to 1 first
+    dwell: tuple | None = None  # switching="dwell": (laplacians, T_d, pieces)
 
 
 def _gain_spec(S, lambda_range, sigma, delta, method, objective, order, alpha, gain_bound,
@@ -519,11 +586,15 @@ def _certify_candidate(g: _GainSpec, s: float, a: float, eps: float, tval: float
     """Step 3: certify a synthesized K1 with the certificate method (None if it fails)."""
     t0 = time.perf_counter()
     cert = None
-    if g.cN >= 1 and delay_model(g.delta) == "varying" and g.delta is not None:
+    if g.dwell is not None:  # the dwell-time certificate of the synthesized K1
+        Ls, T_d, pieces = g.dwell
+        cert = certify_observer_dwell(g.S, K1, Ls, T_d, s, g.delta, g.cmethod, order=g.corder,
+                                      pieces=pieces, solver=g.solver)
+    elif g.cN >= 1 and delay_model(g.delta) == "varying" and g.delta is not None:
         # the cheap plain-functional certificate first, the augmented one if needed
         cert = certify_observer_gain(g.S, K1, (g.lo, g.hi), s, g.delta, g.cmethod,
                                      order=g.corder, alpha=a, solver=g.solver, augmented=False)
-    if cert is None or not cert.feasible:
+    if g.dwell is None and (cert is None or not cert.feasible):
         cert = certify_observer_gain(g.S, K1, (g.lo, g.hi), s, g.delta, g.cmethod,
                                      order=g.corder, alpha=a, solver=g.solver)
     if not cert.feasible:

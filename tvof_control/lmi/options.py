@@ -28,7 +28,7 @@ __all__ = ["LMIOptions"]
 NETWORK_ONLY = ("structure",)
 
 # options whose None is no value of observer_gain (None there would be refused)
-_NOT_NONE = ("method", "objective", "alpha", "gain_bound", "eps_grid", "tol")
+_NOT_NONE = ("method", "objective", "alpha", "gain_bound", "eps_grid", "tol", "switching")
 
 
 def check_structure(structure: Any, name: str) -> str | tuple[str, ...]:
@@ -99,6 +99,13 @@ class LMIOptions:
         Bisection tolerance of the optimizing objectives, > 0.
     solver : str, optional
         An installed semidefinite-programming solver known to cvxpy (kept upper case).
+    switching : {"arbitrary", "dwell"}, optional
+        ``"dwell"``: certify K1 with the dwell-time functional
+        (:func:`tvof_control.lmi.dwell.certify_observer_dwell`); ``design`` passes the
+        problem's Laplacians and dwell time. Default ``"arbitrary"`` (the common
+        functional, any switching).
+    pieces : int, optional
+        ``switching="dwell"``: linear pieces of the clock-dependent matrices (1..16).
     structure : str or sequence of str, optional
         Network LMI only: ``"auto"``, one of ``"kron"``, ``"agent"``, ``"full"`` or a
         list of them tried in order (kept as a tuple).
@@ -151,6 +158,8 @@ class LMIOptions:
     certify_method: str | None = None
     tol: float | None = None
     solver: str | None = None
+    switching: str | None = None
+    pieces: int | None = None
     structure: str | tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
@@ -182,6 +191,12 @@ class LMIOptions:
             set_(self, "solver", check_solver(self.solver))
         if self.structure is not None:
             set_(self, "structure", check_structure(self.structure, "LMIOptions.structure"))
+        if self.switching is not None and self.switching not in ("arbitrary", "dwell"):
+            raise LMIOptionError(f"unknown switching={self.switching!r}; choose 'arbitrary' "
+                                 "(the common functional) or 'dwell' (the dwell-time functional)")
+        if self.pieces is not None and (isinstance(self.pieces, bool) or not isinstance(
+                self.pieces, int) or not 1 <= self.pieces <= 16):
+            raise LMIOptionError(f"pieces must be an integer in 1 ... 16, got {self.pieces!r}")
 
     def _check_certify_method(self) -> None:
         cm = self.certify_method

@@ -975,8 +975,12 @@ def _observer_K1(pr: TVOFProblem, opt: _options.Options) -> tuple[Any, Any]:
     if isinstance(opt.K1, str):
         from .. import lmi  # cvxpy is imported only when an LMI is asked for
 
+        options = dict(opt.lmi_options)
+        if options.get("switching") == "dwell":  # the problem's topologies and dwell time
+            options.update(laplacians=[G.L_F for G in pr.topologies],
+                           dwell=pr.switching.dwell_time)
         K1m, certificate = lmi.observer_gain(pr.S, pr.lambda_range, pr.delay.sigma,
-                                             pr.delay.delta, **opt.lmi_options)
+                                             pr.delay.delta, **options)
         return _readonly(K1m), certificate
     return _readonly(opt.K1), None
 
