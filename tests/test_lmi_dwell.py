@@ -222,5 +222,5 @@ def test_adversarial_switching_at_the_dwell_time_does_not_grow():
     assert np.all(peaks[1:] <= peaks[0] * (1 + 1e-9))
     assert peaks[-1] < 0.9 * peaks[0]
     # the adversary is effective: beyond the frozen margin the same switching grows
-    grow = _simulate([L1, L3], 1.03 * MARGIN, T_d, 12, e0)
-    assert grow[-1] > 1.5 * grow[0]
+    grow = _simulate([L1, L3], 1.1 * MARGIN, T_d, 12, e0)
+    assert grow[-1] > 2.0 * grow[0]

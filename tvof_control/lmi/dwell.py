@@ -56,7 +56,7 @@ from .dwell_blocks import (
 from .problem import DelaySearch
 from .search import _check_search_options, _run_search
 
-__all__ = ["DwellLMI", "certify_observer_dwell", "max_certified_delay_dwell"]
+__all__ = ["certify_observer_dwell", "max_certified_delay_dwell"]
 
 #: Switching classes of the observer front-ends: the common functional (any switching)
 #: and the dwell-time functional.
@@ -312,16 +312,22 @@ def certify_observer_dwell(
 
     Examples
     --------
-    Example 1's K1 and topologies at 0.995 of the exact margin (a constant delay), which
-    no common functional certifies, for its own dwell time of 10 s:
+    Two followers, a rotating leader, :math:`K_1 = 0.5I`; the two topologies have the
+    spectra :math:`\{2 \mp \sqrt 2\}` and :math:`\{(3 \mp \sqrt 5)/2\}` and
+    different eigenvectors. The exact constant-delay margin is 0.5802 (at
+    :math:`\lambda = 2 + \sqrt 2`); one functional for all lambda (any switching)
+    stops at 0.574 (order 2), the dwell-time one (dwell 5 s) certifies 0.577:
 
-    >>> from tvof_control.examples.paper import example1
-    >>> sc = example1(); pr = sc.problem
-    >>> Ls = [G.L_F for G in pr.topologies]
-    >>> cert = certify_observer_dwell(pr.S, sc.K1, Ls, 10.0, 0.995 * 0.60499, 0.0,
-    ...                               pieces=1)                  # doctest: +SKIP
-    >>> cert.feasible, cert.switching_class                      # doctest: +SKIP
-    (True, 'dwell >= 10')
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]]); K1 = 0.5 * np.eye(2)
+    >>> L1 = np.array([[2.0, -1.0], [-1.0, 1.0]]); L2 = np.array([[3.0, -1.0], [-1.0, 1.0]])
+    >>> cert = certify_observer_dwell(S, K1, [L1, L2], 5.0, 0.577, 0.0, pieces=1)
+    >>> cert.feasible, cert.switching_class, cert.lyapunov
+    (True, 'dwell >= 5', 'mode-dependent')
+    >>> from tvof_control.lmi import certify_observer_gain, verify_certificate
+    >>> certify_observer_gain(S, K1, (0.38, 3.42), 0.577, 0.0, "bessel-legendre").feasible
+    False
+    >>> verify_certificate(cert, S, K1).ok, verify_certificate(cert, S, 1.2 * K1).ok
+    (True, False)
     """
     S, K1, modes, dwell, sigma, delta, method, N, pieces = _check_dwell_args(
         S, K1, laplacians, dwell, sigma, delta, method, order, pieces, labels)
@@ -361,7 +367,7 @@ def max_certified_delay_dwell(
     solver: str | None = None,
     full_output: bool = False,
 ) -> float | DelaySearch:
-    """Largest sigma (to ``tol``, from below) of a dwell-time certificate.
+    r"""Largest sigma (to ``tol``, from below) of a dwell-time certificate.
 
     Bisection on one compiled :class:`DwellLMI` (the delay enters as DPP parameters),
     between 0 and the smallest exact constant-delay margin of the topologies'
@@ -382,10 +388,15 @@ def max_certified_delay_dwell(
 
     Examples
     --------
-    >>> from tvof_control.examples.paper import example2
-    >>> sc = example2(); pr = sc.problem
-    >>> s = max_certified_delay_dwell(pr.S, sc.K1, [G.L_F for G in pr.topologies],
-    ...                               pr.switching.dwell_time, 0.0, tol=1e-3)  # doctest: +SKIP
+    The system of :func:`certify_observer_dwell` (exact margin 0.5802), Wirtinger's LMI
+    and a time-varying delay with :math:`|\dot\tau| \le 0.2`:
+
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]]); K1 = 0.5 * np.eye(2)
+    >>> L1 = np.array([[2.0, -1.0], [-1.0, 1.0]]); L2 = np.array([[3.0, -1.0], [-1.0, 1.0]])
+    >>> r = max_certified_delay_dwell(S, K1, [L1, L2], 5.0, 0.2, "wirtinger", pieces=1,
+    ...                               tol=1e-2, full_output=True)
+    >>> 0.3 < r.sigma < 0.5802, r.certificate.switching["dwell"]
+    (True, 5.0)
     """
     S, K1, modes, dwell, _, delta, method, N, pieces = _check_dwell_args(
         S, K1, laplacians, dwell, 0.0, delta, method, order, pieces, labels)
