@@ -369,9 +369,10 @@ def max_certified_delay_dwell(
 ) -> float | DelaySearch:
     r"""Largest sigma (to ``tol``, from below) of a dwell-time certificate.
 
-    Bisection on one compiled :class:`DwellLMI` (the delay enters as DPP parameters),
+    Bisection on one compiled dwell-time LMI (the delay enters as DPP parameters),
     between 0 and the smallest exact constant-delay margin of the topologies'
-    eigenvalues (:func:`dwell_delay_margin`; ``sigma_max`` caps it further).
+    eigenvalues (a signal that never switches is in the class; ``sigma_max`` caps it
+    further).
 
     Parameters
     ----------

@@ -2,7 +2,8 @@ r"""Dwell-time certificates for switching topologies: the LMI blocks (numpy and 
 
 numpy-only (never imports cvxpy), like :mod:`tvof_control.lmi.blocks`: the blocks are
 written once with ``@``, ``+``, ``*``, ``.T`` and a block constructor passed in by the
-caller, so :func:`verify_dwell_certificate` rebuilds, term by term, what the solver saw.
+caller, so :func:`~tvof_control.lmi.verify_certificate` rebuilds, term by term, what the
+solver saw.
 
 The functional (:doc:`/theory/lmi`, section 6b) is *mode dependent* (one set of
 quadratic-term matrices per topology and per distinct eigenvalue of its :math:`L^F`)
@@ -273,7 +274,7 @@ def dwell_blocks(S: np.ndarray, K1: np.ndarray, modes: Sequence[DwellMode], orde
 
 def _positive_p(model, order, q, P, mats, delta, bmat, hinv, aug, tag):
     r"""``P+S/h``: :math:`P + \frac1h\mathrm{diag}(0, S, 3S, \dots)` (Bessel on the
-    S-integral, as in :func:`tvof_control.lmi.blocks.positivity`), or ``P``."""
+    S-integral, as in ``blocks.positivity``), or ``P``."""
     if not aug:
         return (f"P{tag}", "positive", sym(P))
     Z = np.zeros((q, q))
