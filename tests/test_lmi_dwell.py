@@ -224,3 +224,20 @@ def test_adversarial_switching_at_the_dwell_time_does_not_grow():
     # the adversary is effective: beyond the frozen margin the same switching grows
     grow = _simulate([L1, L3], 1.1 * MARGIN, T_d, 12, e0)
     assert grow[-1] > 2.0 * grow[0]
+
+
+def test_design_with_the_dwell_certificate():
+    import tvof_control as tv
+    from tvof_control.examples.paper import example2
+
+    sc = example2()
+    d = tv.design(sc.problem, K2=sc.K2, K1="lmi",
+                  lmi_options={"switching": "dwell", "method": "jensen", "pieces": 1})
+    cert = d.certificate
+    assert cert.feasible and cert.switching_class == "dwell >= 10"
+    assert cert.sigma == sc.problem.delay.sigma and cert.delta == sc.problem.delay.delta
+    assert np.array_equal(cert.system["L"], np.stack([G.L_F for G in sc.problem.topologies]))
+    assert verify_certificate(cert, sc.problem.S, d.K1).ok
+    with pytest.raises(LMIOptionError, match="pieces"):
+        tv.design(sc.problem, K2=sc.K2, K1="lmi", lmi_options={"switching": "dwell",
+                                                                "pieces": 40})
