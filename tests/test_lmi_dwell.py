@@ -241,3 +241,23 @@ def test_design_with_the_dwell_certificate():
     with pytest.raises(LMIOptionError, match="pieces"):
         tv.design(sc.problem, K2=sc.K2, K1="lmi", lmi_options={"switching": "dwell",
                                                                 "pieces": 40})
+
+
+def test_lmi_options_dwell_fields():
+    o = lmi.LMIOptions(switching="dwell", laplacians=[L1, L3], dwell=5, pieces=1)
+    assert o.laplacians == (((2.0, -1.0), (-1.0, 1.0)), ((3.0, -1.0), (-1.0, 1.0)))
+    assert o.dwell == 5.0 and o == lmi.LMIOptions.from_mapping(o.as_dict())
+    with pytest.raises(LMIOptionError, match="dwell"):
+        lmi.LMIOptions(dwell=-1.0)
+    with pytest.raises(LMIOptionError, match="laplacians must be"):
+        lmi.LMIOptions(laplacians=[[1.0, "a"]])
+
+
+def test_design_refuses_other_topologies_for_the_dwell_certificate():
+    import tvof_control as tv
+    from tvof_control.examples.paper import example2
+
+    sc = example2()
+    with pytest.raises(LMIOptionError, match="problem's own topologies"):
+        tv.design(sc.problem, K2=sc.K2, K1="lmi",
+                  lmi_options={"switching": "dwell", "laplacians": [L1, L3], "dwell": 5.0})

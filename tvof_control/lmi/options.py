@@ -16,6 +16,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from ..errors import LMIOptionError
 from .blocks import METHODS
 from .core import check_method, check_number, check_solver, check_tol, eps_search_order
@@ -104,6 +106,9 @@ class LMIOptions:
         (:func:`tvof_control.lmi.dwell.certify_observer_dwell`); ``design`` passes the
         problem's Laplacians and dwell time. Default ``"arbitrary"`` (the common
         functional, any switching).
+    laplacians, dwell : optional
+        ``switching="dwell"`` outside ``design``: :math:`L^F` of every topology and the
+        dwell time (``design`` takes them from the problem and refuses them here).
     pieces : int, optional
         ``switching="dwell"``: linear pieces of the clock-dependent matrices (1..16).
     structure : str or sequence of str, optional
@@ -159,6 +164,8 @@ class LMIOptions:
     tol: float | None = None
     solver: str | None = None
     switching: str | None = None
+    laplacians: Any = None
+    dwell: float | None = None
     pieces: int | None = None
     structure: str | tuple[str, ...] | None = None
 
@@ -191,6 +198,17 @@ class LMIOptions:
             set_(self, "solver", check_solver(self.solver))
         if self.structure is not None:
             set_(self, "structure", check_structure(self.structure, "LMIOptions.structure"))
+        if self.laplacians is not None:  # kept as nested tuples (comparable, hashable)
+            try:
+                Ls = [np.asarray(L, dtype=float) for L in self.laplacians]
+            except (TypeError, ValueError) as exc:
+                raise LMIOptionError(f"laplacians must be a list of real N x N matrices "
+                                     f"({exc})") from None
+            if not all(L.ndim == 2 for L in Ls):
+                raise LMIOptionError("laplacians must be a list of real N x N matrices")
+            set_(self, "laplacians", tuple(tuple(map(tuple, L.tolist())) for L in Ls))
+        if self.dwell is not None:
+            set_(self, "dwell", check_number(self.dwell, "dwell", positive=True))
         if self.switching is not None and self.switching not in ("arbitrary", "dwell"):
             raise LMIOptionError(f"unknown switching={self.switching!r}; choose 'arbitrary' "
                                  "(the common functional) or 'dwell' (the dwell-time functional)")

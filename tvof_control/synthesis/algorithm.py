@@ -976,6 +976,11 @@ def _observer_K1(pr: TVOFProblem, opt: _options.Options) -> tuple[Any, Any]:
         from .. import lmi  # cvxpy is imported only when an LMI is asked for
 
         options = dict(opt.lmi_options)
+        given = [k for k in ("laplacians", "dwell") if k in options]
+        if given:
+            raise LMIOptionError(f"lmi_options {', '.join(map(repr, given))}: design() "
+                                 "certifies the problem's own topologies and dwell time; "
+                                 "leave them out (lmi_options={'switching': 'dwell'})")
         if options.get("switching") == "dwell":  # the problem's topologies and dwell time
             options.update(laplacians=[G.L_F for G in pr.topologies],
                            dwell=pr.switching.dwell_time)
