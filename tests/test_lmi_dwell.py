@@ -261,3 +261,15 @@ def test_design_refuses_other_topologies_for_the_dwell_certificate():
     with pytest.raises(LMIOptionError, match="problem's own topologies"):
         tv.design(sc.problem, K2=sc.K2, K1="lmi",
                   lmi_options={"switching": "dwell", "laplacians": [L1, L3], "dwell": 5.0})
+
+
+@pytest.mark.slow
+def test_design_certified_delay_with_the_dwell_functional():
+    import tvof_control as tv
+    from tvof_control.examples.paper import example2
+
+    sc = example2()
+    d = tv.design(sc.problem, K2=sc.K2, K1=sc.K1)
+    common = d.certified_delay("jensen", tol=1e-2)
+    dwell = d.certified_delay("jensen", tol=1e-2, switching="dwell")
+    assert common - 1e-2 <= dwell < d.delay_margin[0]

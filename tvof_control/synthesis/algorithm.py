@@ -440,7 +440,7 @@ class Design:
         return st.margin, st.lambda_at_margin
 
     def certified_delay(self, method: str = "wirtinger", *, tol: float = 1e-3,
-                        order: int | None = None) -> float:
+                        order: int | None = None, switching: str = "arbitrary") -> float:
         """Largest sigma for which ``method``'s LMI certifies K1 at the problem's delta.
 
         The bisection is capped at the exact delay margin, which a sound LMI
@@ -456,6 +456,10 @@ class Design:
             Absolute tolerance of the bisection in sigma.
         order : int, optional
             Bessel-Legendre order N.
+        switching : {"arbitrary", "dwell"}, default "arbitrary"
+            ``"dwell"``: the dwell-time functional for the problem's topologies and
+            dwell time (:func:`tvof_control.lmi.dwell.max_certified_delay_dwell`),
+            valid for the switching the problem has rather than any switching.
 
         Returns
         -------
@@ -482,9 +486,16 @@ class Design:
         tol = lmi.core.check_tol(tol)
         margin = self.delay_margin[0]
         cap = margin if np.isfinite(margin) and margin > 0 else None
+        extra: dict[str, Any] = {}
+        if switching == "dwell":
+            extra = {"switching": "dwell", "dwell": self.problem.switching.dwell_time,
+                     "laplacians": [G.L_F for G in self.problem.topologies]}
+        elif switching != "arbitrary":
+            raise LMIOptionError(f"unknown switching={switching!r}; choose 'arbitrary' or "
+                                 "'dwell'")
         return float(lmi.max_certified_delay(self.problem.S, self.K1, self.lambda_range,
                                              self.problem.delay.delta, method=method,
-                                             order=order, tol=tol, sigma_max=cap))
+                                             order=order, tol=tol, sigma_max=cap, **extra))
 
     def delay_report(self, methods: Sequence[str] = ("jensen", "wirtinger"), *,
                      tol: float = 1e-3, bracket: bool = True) -> DelayReport:
