@@ -67,7 +67,9 @@ Bessel--Legendre blocks, numpy-only), :mod:`~tvof_control.lmi.timevarying` (the
 ``"generalized-rcc"`` / ``"delay-product"`` blocks, numpy-only),
 :mod:`~tvof_control.lmi.certificate` (the numpy-only
 certificate and its check), :mod:`~tvof_control.lmi.problem` (one compiled LMI problem),
-:mod:`~tvof_control.lmi.search` (the delay bisection), the front-ends
+:mod:`~tvof_control.lmi.search` (the delay bisection), the dwell-time certificates for
+switching topologies :mod:`~tvof_control.lmi.dwell` (blocks in
+:mod:`~tvof_control.lmi.dwell_blocks`, numpy-only), the front-ends
 :mod:`~tvof_control.lmi.system`, :mod:`~tvof_control.lmi.observer` and
 :mod:`~tvof_control.lmi.network` / :mod:`~tvof_control.lmi.network_synthesis`. The
 numpy-only parts load without cvxpy; the solver front-ends need it."""
@@ -116,6 +118,9 @@ __all__ = [
     "observer_gain",
     "max_certified_delay",
     "max_certified_delay_system",
+    # dwell-time certificates for switching topologies (tvof_control.lmi.dwell)
+    "certify_observer_dwell",
+    "max_certified_delay_dwell",
     # the numpy-only certificate (tvof_control.lmi.certificate; old path tvof_control.certificate)
     "Verification",
     "verify_certificate",
@@ -140,6 +145,7 @@ except ImportError as _missing:  # numpy-only use: certificates load and verify
     _CVXPY_MISSING: ImportError | None = _missing
 else:
     _CVXPY_MISSING = None
+    from .dwell import certify_observer_dwell, max_certified_delay_dwell
     from .network import (
         STRUCTURES,
         NetworkCertificate,
