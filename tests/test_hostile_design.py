@@ -320,7 +320,9 @@ class TestWrongTypes:
         # format already knows "order" (the Bessel-Legendre order of issue 10) where the
         # observer_gain of this branch does not have it yet; the options that only the
         # network LMI has (directed / per-link delay problems) are in the file format too
-        assert set(names) <= set(scenario._LMI_OPTIONS)
+        # (except the dwell-time certificate's laplacians and dwell, which design() takes from
+        # the problem -- a file's problem has its own topologies)
+        assert set(names) - {"laplacians", "dwell"} <= set(scenario._LMI_OPTIONS)
         assert set(NETWORK_ONLY_LMI_OPTIONS) <= set(scenario._LMI_OPTIONS)
         assert set(scenario._LMI_OPTIONS) - set(names) <= {"order", *NETWORK_ONLY_LMI_OPTIONS}
 

@@ -133,7 +133,7 @@ LIMITS: dict[str, float] = {
 # Horizon of the delay-bound check at load time (the simulator re-checks its own horizon).
 _DELAY_CHECK_HORIZON = 1000.0
 _LMI_OPTIONS = ("method", "objective", "order", "alpha", "gain_bound", "eps_grid",
-                "certify_method", "tol", "solver", "structure")
+                "certify_method", "tol", "solver", "switching", "pieces", "structure")
 
 
 def data_path(name: str) -> pathlib.Path:
@@ -864,8 +864,10 @@ def _design_options(doc: dict[str, Any], problem: TVOFProblem
         lopts: dict[str, Any] = {}
         for key, v in lmi.items():
             p = f"design.lmi.{key}"
-            if key in ("method", "objective", "certify_method", "solver"):
+            if key in ("method", "objective", "certify_method", "solver", "switching"):
                 lopts[key] = _string(v, p)
+            elif key == "pieces":
+                lopts[key] = _int(v, p, 1, 16)
             elif key == "order":
                 lopts[key] = _int(v, p, 0, 1000)
             elif key == "eps_grid":
