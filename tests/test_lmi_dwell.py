@@ -110,6 +110,8 @@ def test_dwell_refusals_name_what_is_wrong():
         lmi.certify_observer_gain(S, K1, LAM, 0.1, 0.0, switching="dwell")
     with pytest.raises(LMIOptionError, match="used with switching='dwell' only"):
         lmi.max_certified_delay(S, K1, LAM, 0.0, laplacians=[L1, L3])
+    with pytest.raises(LMIOptionError, match="used with switching='dwell' only"):
+        lmi.certify_observer_gain(S, K1, LAM, 0.1, 0.0, pieces=2)
     with pytest.raises(LMIOptionError, match="unknown switching"):
         lmi.max_certified_delay(S, K1, LAM, 0.0, switching="average")
     with pytest.raises(LMIOptionError, match="alpha = 0"):

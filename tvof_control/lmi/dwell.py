@@ -64,15 +64,16 @@ SWITCHING = ("arbitrary", "dwell")
 
 
 def check_switching(switching: Any, laplacians: Any, dwell: Any, lyapunov: str = "common",
-                    alpha: float = 0.0) -> str:
+                    alpha: float = 0.0, pieces: Any = None) -> str:
     """``switching`` of the observer front-ends, with what it needs (LMIOptionError)."""
     if switching not in SWITCHING:
         raise LMIOptionError(f"unknown switching={switching!r}; choose 'arbitrary' (one "
                              "functional for every topology, any switching) or 'dwell' (the "
                              "dwell-time functional, needs laplacians= and dwell=)")
     if switching == "arbitrary":
-        if laplacians is not None or dwell is not None:
-            raise LMIOptionError("laplacians= and dwell= are used with switching='dwell' only")
+        if laplacians is not None or dwell is not None or pieces is not None:
+            raise LMIOptionError("laplacians=, dwell= and pieces= are used with "
+                                 "switching='dwell' only")
         return switching
     if laplacians is None or dwell is None:
         raise LMIOptionError("switching='dwell' needs laplacians= (L^F of every topology) and "

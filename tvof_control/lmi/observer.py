@@ -142,7 +142,7 @@ def certify_observer_gain(
     False
     """
     solver = check_solver(solver)
-    if check_switching(switching, laplacians, dwell, lyapunov, alpha) == "dwell":
+    if check_switching(switching, laplacians, dwell, lyapunov, alpha, pieces) == "dwell":
         _check_dwell_range(laplacians, lambda_range)
         return certify_observer_dwell(S, K1, laplacians, dwell, sigma, delta,
                                       method, order=order, pieces=pieces, solver=solver)
@@ -264,7 +264,7 @@ def max_certified_delay(
     solver = check_solver(solver)
     check_method(method, order)
     check_lambda_range(lambda_range)
-    if check_switching(switching, laplacians, dwell, lyapunov) == "dwell":
+    if check_switching(switching, laplacians, dwell, lyapunov, 0.0, pieces) == "dwell":
         _check_dwell_range(laplacians, lambda_range)
         return max_certified_delay_dwell(S, K1, laplacians, dwell, delta, method, order=order,
                                          pieces=pieces, tol=tol, sigma_max=sigma_max,
@@ -520,7 +520,7 @@ def observer_gain(
     """
     spec = _gain_spec(S, lambda_range, sigma, delta, method, objective, order, alpha,
                       gain_bound, eps_grid, certify_method, tol, solver)
-    if check_switching(switching, laplacians, dwell, "common", alpha) == "dwell":
+    if check_switching(switching, laplacians, dwell, "common", alpha, pieces) == "dwell":
         if spec.objective == "decay_rate":
             raise LMIOptionError("switching='dwell' certifies convergence (alpha = 0); "
                                  "objective='decay_rate' needs switching='arbitrary'")
