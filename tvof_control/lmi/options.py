@@ -16,6 +16,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from ..errors import LMIOptionError
 from ..utils.time_limit import SolveProgress, check_progress, check_seconds
 from .blocks import METHODS
@@ -33,7 +35,7 @@ NETWORK_ONLY = ("structure",)
 RUN_OPTIONS = ("max_seconds", "progress")
 
 # options whose None is no value of observer_gain (None there would be refused)
-_NOT_NONE = ("method", "objective", "alpha", "gain_bound", "eps_grid", "tol")
+_NOT_NONE = ("method", "objective", "alpha", "gain_bound", "eps_grid", "tol", "switching")
 
 
 def check_structure(structure: Any, name: str) -> str | tuple[str, ...]:
@@ -104,6 +106,16 @@ class LMIOptions:
         Bisection tolerance of the optimizing objectives, > 0.
     solver : str, optional
         An installed semidefinite-programming solver known to cvxpy (kept upper case).
+    switching : {"arbitrary", "dwell"}, optional
+        ``"dwell"``: certify K1 with the dwell-time functional
+        (:func:`tvof_control.lmi.dwell.certify_observer_dwell`); ``design`` passes the
+        problem's Laplacians and dwell time. Default ``"arbitrary"`` (the common
+        functional, any switching).
+    laplacians, dwell : optional
+        ``switching="dwell"`` outside ``design``: :math:`L^F` of every topology and the
+        dwell time (``design`` takes them from the problem and refuses them here).
+    pieces : int, optional
+        ``switching="dwell"``: linear pieces of the clock-dependent matrices (1..16).
     structure : str or sequence of str, optional
         Network LMI only: ``"auto"``, one of ``"kron"``, ``"agent"``, ``"full"`` or a
         list of them tried in order (kept as a tuple).
@@ -165,6 +177,10 @@ class LMIOptions:
     certify_method: str | None = None
     tol: float | None = None
     solver: str | None = None
+    switching: str | None = None
+    laplacians: Any = None
+    dwell: float | None = None
+    pieces: int | None = None
     structure: str | tuple[str, ...] | None = None
     max_seconds: float | None = None
     progress: Callable[[SolveProgress], Any] | None = None
@@ -201,6 +217,23 @@ class LMIOptions:
             set_(self, "solver", check_solver(self.solver))
         if self.structure is not None:
             set_(self, "structure", check_structure(self.structure, "LMIOptions.structure"))
+        if self.laplacians is not None:  # kept as nested tuples (comparable, hashable)
+            try:
+                Ls = [np.asarray(L, dtype=float) for L in self.laplacians]
+            except (TypeError, ValueError) as exc:
+                raise LMIOptionError(f"laplacians must be a list of real N x N matrices "
+                                     f"({exc})") from None
+            if not all(L.ndim == 2 for L in Ls):
+                raise LMIOptionError("laplacians must be a list of real N x N matrices")
+            set_(self, "laplacians", tuple(tuple(map(tuple, L.tolist())) for L in Ls))
+        if self.dwell is not None:
+            set_(self, "dwell", check_number(self.dwell, "dwell", positive=True))
+        if self.switching is not None and self.switching not in ("arbitrary", "dwell"):
+            raise LMIOptionError(f"unknown switching={self.switching!r}; choose 'arbitrary' "
+                                 "(the common functional) or 'dwell' (the dwell-time functional)")
+        if self.pieces is not None and (isinstance(self.pieces, bool) or not isinstance(
+                self.pieces, int) or not 1 <= self.pieces <= 16):
+            raise LMIOptionError(f"pieces must be an integer in 1 ... 16, got {self.pieces!r}")
 
     def _check_certify_method(self) -> None:
         cm = self.certify_method

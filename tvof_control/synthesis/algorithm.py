@@ -441,7 +441,7 @@ class Design:
         return st.margin, st.lambda_at_margin
 
     def certified_delay(self, method: str = "wirtinger", *, tol: float = 1e-3,
-                        order: int | None = None) -> float:
+                        order: int | None = None, switching: str = "arbitrary") -> float:
         """Largest sigma for which ``method``'s LMI certifies K1 at the problem's delta.
 
         The bisection is capped at the exact delay margin, which a sound LMI
@@ -457,6 +457,10 @@ class Design:
             Absolute tolerance of the bisection in sigma.
         order : int, optional
             Bessel-Legendre order N.
+        switching : {"arbitrary", "dwell"}, default "arbitrary"
+            ``"dwell"``: the dwell-time functional for the problem's topologies and
+            dwell time (:func:`tvof_control.lmi.dwell.max_certified_delay_dwell`),
+            valid for the switching the problem has rather than any switching.
 
         Returns
         -------
@@ -482,9 +486,16 @@ class Design:
         tol = lmi.core.check_tol(tol)
         margin = self.delay_margin[0]
         cap = margin if np.isfinite(margin) and margin > 0 else None
+        extra: dict[str, Any] = {}
+        if switching == "dwell":
+            extra = {"switching": "dwell", "dwell": self.problem.switching.dwell_time,
+                     "laplacians": [G.L_F for G in self.problem.topologies]}
+        elif switching != "arbitrary":
+            raise LMIOptionError(f"unknown switching={switching!r}; choose 'arbitrary' or "
+                                 "'dwell'")
         return float(lmi.max_certified_delay(self.problem.S, self.K1, self.lambda_range,
                                              self.problem.delay.delta, method=method,
-                                             order=order, tol=tol, sigma_max=cap))
+                                             order=order, tol=tol, sigma_max=cap, **extra))
 
     def delay_report(self, methods: Sequence[str] = ("jensen", "wirtinger"), *,
                      tol: float = 1e-3, bracket: bool = True) -> DelayReport:
@@ -921,6 +932,14 @@ def _observer_K1(pr: TVOFProblem, opt: _options.Options) -> tuple[Any, Any]:
     if isinstance(opt.K1, str):
         lmi = deferred.load_lmi()  # cvxpy is imported only when an LMI is asked for
         options = {k: v for k, v in opt.lmi_options.items() if k not in _RUN_OPTIONS}
+        given = [k for k in ("laplacians", "dwell") if k in options]
+        if given:
+            raise LMIOptionError(f"lmi_options {', '.join(map(repr, given))}: design() "
+                                 "certifies the problem's own topologies and dwell time; "
+                                 "leave them out (lmi_options={'switching': 'dwell'})")
+        if options.get("switching") == "dwell":  # the problem's topologies and dwell time
+            options.update(laplacians=[G.L_F for G in pr.topologies],
+                           dwell=pr.switching.dwell_time)
         K1m, certificate = lmi.observer_gain(pr.S, pr.lambda_range, pr.delay.sigma,
                                              pr.delay.delta, **options)
         return _readonly(K1m), certificate
