@@ -138,3 +138,18 @@ def test_solve_progress_repr():
     r = SolveProgress("network synthesis", "structure 'kron', eps = 1", 2, 1.25, None)
     assert repr(r) == ("SolveProgress(network synthesis: structure 'kron', eps = 1 "
                        "(attempt 2, 1.2 s))")
+
+
+def test_max_certified_delay_enforces_its_max_seconds_while_it_runs():
+    """max_seconds refused a search by its estimate; it now also stops one that runs past
+    it (here each bisection step is made slow by a sleeping progress callback)."""
+    with time_limit(None, progress=_sleepy(0.4)), \
+            pytest.raises(LMITimeLimitError, match=r"max_certified_delay: stopped in .*"
+                          r"time limit of 1 s"):
+        tv.lmi.max_certified_delay(S, 0.5 * np.eye(2), (0.5, 2.0), 0.0, "jensen",
+                                   tol=1e-4, max_seconds=1.0)
+    A = np.array([[-2.0, 0.0], [0.0, -0.9]])
+    Ad = np.array([[-1.0, 0.0], [-1.0, -1.0]])
+    with time_limit(None, progress=_sleepy(0.4)), \
+            pytest.raises(LMITimeLimitError, match="max_certified_delay_system: stopped"):
+        tv.lmi.max_certified_delay_system(A, Ad, 0.0, "jensen", tol=1e-4, max_seconds=1.0)

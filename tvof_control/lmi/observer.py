@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import LMIInfeasibleError, LMIOptionError
 from ..spectral import observer_delay_margin
-from ..utils.time_limit import report_progress
+from ..utils.time_limit import report_progress, time_limit
 from .blocks import (
     Vertex,
     corner_coefficients,
@@ -236,7 +236,8 @@ def max_certified_delay(
     max_seconds : float or None, default 600
         Budget of the search: its time is estimated from the size of the SDP
         before anything is built (:mod:`tvof_control.lmi.estimates`) and a search
-        estimated above it is refused (None: no limit).
+        estimated above it is refused, and a search that runs past it stops with
+        :class:`~tvof_control.errors.LMITimeLimitError` (None: no limit).
     switching, laplacians, dwell, pieces
         ``switching="dwell"``: the dwell-time functional
         (:func:`~tvof_control.lmi.dwell.max_certified_delay_dwell`, capped by the
@@ -290,11 +291,12 @@ def max_certified_delay(
     def cheap(upper):
         return _run_search(lambda s: make(s, "jensen", None, False), tol, upper, solver)
 
-    lower, upper, extra = _warm_bracket(margin, cheap, sigma_max, method, order, lyapunov)
-    if upper == 0.0:  # unstable without delay for some lambda: nothing is certifiable
-        res = DelaySearch(0.0, None, 0, (), 0.0, extra, (0.0, 0.0))
-    else:
-        res = _run_search(make, tol, upper, solver, lower, extra)
+    with time_limit(max_seconds, stage="max_certified_delay"):  # enforced, too
+        lower, upper, extra = _warm_bracket(margin, cheap, sigma_max, method, order, lyapunov)
+        if upper == 0.0:  # unstable without delay for some lambda: nothing is certifiable
+            res = DelaySearch(0.0, None, 0, (), 0.0, extra, (0.0, 0.0))
+        else:
+            res = _run_search(make, tol, upper, solver, lower, extra)
     return res if full_output else res.sigma
 
 

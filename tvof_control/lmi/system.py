@@ -7,6 +7,7 @@ import math
 from typing import Any
 
 from ..spectral import delay_margin
+from ..utils.time_limit import time_limit
 from .blocks import system_vertices
 from .certificate import Certificate
 from .core import check_delay, check_flag, check_method, check_solver
@@ -185,9 +186,10 @@ def max_certified_delay_system(
                                                 system=system, vertex_factory=vj),
                            tol, upper, solver)
 
-    lower, upper, extra = _warm_bracket(margin, cheap, sigma_max, method, N, lyapunov)
-    if upper == 0.0:
-        res = DelaySearch(0.0, None, 0, (), 0.0, extra, (0.0, 0.0))
-    else:
-        res = _run_search(make, tol, upper, solver, lower, extra)
+    with time_limit(max_seconds, stage="max_certified_delay_system"):  # enforced, too
+        lower, upper, extra = _warm_bracket(margin, cheap, sigma_max, method, N, lyapunov)
+        if upper == 0.0:
+            res = DelaySearch(0.0, None, 0, (), 0.0, extra, (0.0, 0.0))
+        else:
+            res = _run_search(make, tol, upper, solver, lower, extra)
     return res if full_output else res.sigma
