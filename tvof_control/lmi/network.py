@@ -81,12 +81,10 @@ from .network_blocks import (
     IPM,
     STRUCTURES,
     _active_groups,
-    _affine_blocks,
     _check_groups_delays,
     _check_method,
     _check_structure,
     _check_topologies,
-    _ipm_max_t,
     _k_of,
     _lk_spec,
     _LKVariables,
@@ -100,7 +98,9 @@ from .network_blocks import (
     _use_ipm,
 )
 from .network_budget import check_network_lmi_size
+from .network_grouping import GroupMerge, collapse, merge_delay_groups, merged_phi, rows_per_block
 from .network_io import load_network_certificate, save_network_certificate, verify_network
+from .network_ipm import ipm_max_t_sparse, sparse_affine_blocks
 
 __all__ = [
     "STRUCTURES",
@@ -161,6 +161,11 @@ class NetworkCertificate:
         re-verified on its own: :meth:`save`, :meth:`verify`).
     groups : ndarray (P, G, N, N) or None
         The group Laplacian parts :math:`L_{l,p}`.
+    grouping : GroupMerge or None
+        The delay grouping certified: None for the exact grouping (one functional term
+        per delay group), else the merged groups with their envelope bounds
+        (:mod:`tvof_control.lmi.network_grouping`); the LK matrices are then named by
+        merged group (``S{c}``, ``R{c}``, ...).
 
     Examples
     --------
@@ -204,6 +209,7 @@ class NetworkCertificate:
     S: np.ndarray | None = None
     K1: np.ndarray | None = None
     groups: np.ndarray | None = None
+    grouping: GroupMerge | None = None
 
     def save(self, path: Any) -> Any:
         """Write the certificate to ``path`` (``.npz`` appended if missing), atomically:
@@ -293,7 +299,8 @@ class NetworkLMIProblem:
     ('ipm', True, ['LMI[chain]', 'P'])
     """
 
-    def __init__(self, method, S, K1, Ls, sigmas, deltas, labels, structure="full"):
+    def __init__(self, method, S, K1, Ls, sigmas, deltas, labels, structure="full",
+                 grouping=None):
         self.method = method
         P_, G, N, _ = Ls.shape
         q = S.shape[0]
@@ -312,6 +319,17 @@ class NetworkLMIProblem:
             Ads = [-np.kron(Ls[p, l], K1) for l in act]
             self.systems.append((Ap, Ads))
         self.structure = structure
+        # merged delay groups (network_grouping): one delayed state per active group at
+        # its envelope bounds, the LK matrices (and the sigma-states) per merged group
+        self.grouping = grouping
+        self.act = act
+        if grouping is not None:
+            of = grouping.cluster_of()
+            self.g_sigmas = np.array([grouping.sigmas[of[l]] for l in act])
+            self.g_deltas = tuple(grouping.deltas[of[l]] for l in act)
+            self.sigmas = np.array(grouping.sigmas)
+            self.deltas = tuple(grouping.deltas)
+            self._T = collapse(method, grouping, act, self.n)
         self.spec = _lk_spec(method, N, q, self.deltas, structure)
         self.n_scalars = _Unknowns(self.spec).size
         self._cvx: tuple[Any, ...] | None = None
@@ -347,6 +365,9 @@ class NetworkLMIProblem:
         xdot = {"x": Ap}
         for l, Ad in enumerate(Ads):
             xdot[f"t{l}"] = Ad
+        if self.grouping is not None:
+            return merged_phi(self.method, self.n, m, self.grouping, self.act, self.g_sigmas,
+                              self.g_deltas, xdot, self._T)
         return _phi(self.method, self.n, m, self.sigmas, self.deltas, xdot)
 
     def full_matrices(self, parts: dict[str, list[np.ndarray]]) -> dict[str, np.ndarray]:
@@ -365,6 +386,9 @@ class NetworkLMIProblem:
     @property
     def size(self) -> int:
         """Rows of the topology blocks."""
+        if self.grouping is not None:
+            return len(self.systems) * rows_per_block(self.method, len(self.act),
+                                                      self.grouping.n_merged, self.n)
         return len(self.systems) * (1 + (2 if self.method == "jensen" else 4)
                                     * len(self.sigmas)) * self.n
 
@@ -391,8 +415,8 @@ class NetworkLMIProblem:
 
     def _solve_ipm(self):
         unk = _Unknowns(self.spec)
-        blocks = _affine_blocks(self._ipm_blocks, unk)
-        x, t, status, its = _ipm_max_t(blocks)
+        blocks = sparse_affine_blocks(self._ipm_blocks, unk)  # no dense (m, r, r) tensor
+        x, t, status, its = ipm_max_t_sparse(blocks)
         self.iterations = its
         if x is None:
             return None, t, status
@@ -487,6 +511,20 @@ def exact_box_check(
     return out, pts
 
 
+def _grouping(merge_groups: Any, sig: np.ndarray, dl: Sequence[Any]) -> GroupMerge | None:
+    """The GroupMerge of ``merge_groups`` (None: exact; a merge keeping every group
+    on its own is the exact grouping too)."""
+    if merge_groups is None:
+        return None
+    if isinstance(merge_groups, GroupMerge):
+        gm = merge_delay_groups(sig, dl, [list(c) for c in merge_groups.partition])
+    else:
+        gm = merge_delay_groups(sig, dl, merge_groups)
+    if all(len(c) == 1 for c in gm.partition):
+        return None
+    return gm
+
+
 def _labels(labels, P_):
     if labels is None:
         return [f"topology {p}" for p in range(P_)]
@@ -518,9 +556,11 @@ def _finish(prob, S, K1, Ls, sig, dl, labels, mats, margins, worst, used, status
         q=S.shape[0], exact_abscissa=exact, exact_points=pts,
         solve_time=time.perf_counter() - t0, status=status,
         details={"worst_relative_margin": worst, "t": tval, "lmi_size": prob.size,
-                 "n_scalars": prob.n_scalars, **extra},
+                 "n_scalars": prob.n_scalars,
+                 "grouping": ("exact" if prob.grouping is None else prob.grouping.to_json()),
+                 **extra},
         structure=prob.structure, S=np.array(S, dtype=float), K1=np.array(K1, dtype=float),
-        groups=np.array(Ls, dtype=float),
+        groups=np.array(Ls, dtype=float), grouping=prob.grouping,
     )
 
 
@@ -537,6 +577,7 @@ def certify_network(
     solver: str | None = None,
     structure: str | Sequence[str] = "auto",
     max_memory: Any = None,
+    merge_groups: Any = None,
 ) -> NetworkCertificate:
     r"""Certify the stacked observer error for arbitrary switching and per-group delays.
 
@@ -594,6 +635,16 @@ def certify_network(
         memory). The LMI's size is estimated before anything is assembled
         (:func:`tvof_control.lmi.network_budget.network_lmi_estimate`); "auto" skips the
         structures that do not fit.
+    merge_groups : int, sequence of sequences of int, GroupMerge or None
+        None: the exact grouping (one functional term per delay group). An integer K:
+        merge the delayed groups into at most K merged groups
+        (:func:`tvof_control.lmi.network_grouping.merge_delay_groups`), or an explicit
+        partition of the group indices. The merged LMI keeps one delayed state per
+        original group, shares the LK matrices within a merged group and uses its
+        envelope bounds (largest sigma, largest delta): a certificate of it certifies the
+        original delays (:doc:`/theory/network`, section 5). Fewer unknowns and rows
+        (Jensen :math:`(1 + G + K)Nq`), more conservative. The certificate records it
+        (``grouping``).
 
     Returns
     -------
@@ -630,18 +681,21 @@ def certify_network(
     labels = _labels(topology_labels, Ls.shape[0])
     tried: list[tuple[str, float, float]] = []
     act = _active_groups(sig)
+    grouping = _grouping(merge_groups, sig, dl)
+    size_deltas = [dl[l] for l in act] if grouping is None else list(grouping.deltas)
     seq = _structures_for(_check_structure(structure), method, Ls.shape, S.shape[0])
     for i, struct in enumerate(seq):
         try:
             check_network_lmi_size(method, Ls.shape[0], Ls.shape[2], S.shape[0],
-                                   [dl[l] for l in act], struct, solver=solver,
-                                   max_memory=max_memory)
+                                   size_deltas, struct, solver=solver,
+                                   max_memory=max_memory,
+                                   n_links=None if grouping is None else len(act))
         except LMISizeError:
             if i == 0 or len(seq) == 1:
                 raise
             continue  # a later, larger structure of the cascade does not fit: skip it
         t1 = time.perf_counter()
-        prob = NetworkLMIProblem(method, S, K1, Ls, sig, dl, labels, struct)
+        prob = NetworkLMIProblem(method, S, K1, Ls, sig, dl, labels, struct, grouping)
         mats, margins, worst, used, status, tval = prob.solve(solver)
         tried.append((struct, worst, time.perf_counter() - t1))
         if worst > RTOL:

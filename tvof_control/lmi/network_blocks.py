@@ -188,6 +188,8 @@ class _Blocks:
 
     def quad(self, u: dict, M: Any, v: dict, he: bool = False) -> None:
         symbolic = isinstance(M, cp.Expression)
+        if not symbolic and isinstance(M, np.ndarray) and not M.any():
+            return  # a zero term (the sparse assembly evaluates the blocks at unit vectors)
         for a, ca in u.items():
             for b, cb in v.items():
                 if symbolic:  # sparse constants keep cvxpy's coefficient maps small
@@ -200,10 +202,16 @@ class _Blocks:
 
     def matrix(self) -> Any:
         zero = np.zeros((self.n, self.n))
-        rows = [[self.blocks.get((a, b), zero) for b in self.names] for a in self.names]
         if any(isinstance(M, cp.Expression) for M in self.blocks.values()):
+            rows = [[self.blocks.get((a, b), zero) for b in self.names] for a in self.names]
             return sym(cp.bmat(rows))
-        return sym(np.block(rows))
+        # numpy: place the nonzero blocks (np.block of mostly zero blocks was 90 % of the
+        # build time of a 35 x 35-block LMI)
+        n, pos = self.n, {a: i for i, a in enumerate(self.names)}
+        out = np.zeros((len(self.names) * n,) * 2)
+        for (a, b), M in self.blocks.items():
+            out[pos[a] * n:(pos[a] + 1) * n, pos[b] * n:(pos[b] + 1) * n] = M
+        return sym(out)
 
 
 def _names(method: str, G: int, descriptor: bool) -> list[str]:

@@ -3,21 +3,29 @@ r"""Memory and time estimates of the network LMIs, checked before anything is as
 For ``P`` topologies, ``G`` active delay groups, ``N`` followers of observer order ``q``
 and ``m`` scalar unknowns (the LK matrices of the chosen structure, plus the slack and
 gain for the synthesis), one topology block has :math:`r = (1 + kG + s)Nq` rows
-(:math:`k = 2` Jensen, 4 Wirtinger; :math:`s = 1` for the descriptor synthesis). The
-dominant allocations are
+(:math:`k = 2` Jensen, 4 Wirtinger; :math:`s = 1` for the descriptor synthesis; merged
+groups, :mod:`tvof_control.lmi.network_grouping`: :math:`(1 + k'L + K + s)Nq` for L
+links in K merged groups, :math:`k' = 1` Jensen, 3 Wirtinger). The dominant allocations
+are
 
-* the in-house interior point (``solver=None`` or ``"ipm"``): the coefficient tensors of
-  shape :math:`(m, r, r)`, one per topology, held twice during the set-up (affine
-  coefficients and the solver's copy), plus two transient ones of the same size (the
-  Schur complement's products): about :math:`(2P + 2)\,m r^2` doubles; twice that for
-  the synthesis (blocks affine in eps are built for two values);
+* the in-house interior point (``solver=None`` or ``"ipm"``,
+  :mod:`tvof_control.lmi.network_ipm`): the sparse coefficients (about
+  :math:`m\bar\rho` stacked rows per block, :math:`\bar\rho` the average row support
+  of a coefficient, modelled as :math:`0.6\,Nq(1 + L/K)`, a few nonzeros each), about
+  :math:`(13P + 2)r^2` doubles of dense blocks (the solver's iterates and scalings, one
+  evaluation of the blocks), the stacked rows :math:`m\bar\rho r` of one block, one
+  chunk of the pairwise products and at most 256 MiB of the Gram form: no dense
+  :math:`(m, r, r)` tensor;
 * Clarabel through cvxpy: its KKT holds the dense scaling of every semidefinite cone,
   :math:`P\,(r(r+1)/2)^2` doubles, plus cvxpy's sparse coefficients (about
-  :math:`0.1\,P m r^2` doubles); SCS only the latter; cvxpy's CVXOPT as the in-house
-  interior point.
+  :math:`0.1\,P m r^2` doubles); SCS only the latter; cvxpy's CVXOPT holds dense
+  coefficient tensors, :math:`(2P + 2)\,m r^2` doubles.
 
-Time: about 30 interior-point iterations of :math:`P(4mr^3 + m^2r^2)` flops at
-:math:`10^{10}` flops/s (rough).
+Time (rough, calibrated on this project's 2-core machine): the sparse assembly evaluates
+the blocks once per unknown (:math:`7\cdot10^{-8}` s per :math:`r^2` entry and block),
+then about 30 interior-point iterations, each the cheaper of the Gram form
+(:math:`m^2r^2` flops per block at :math:`10^{10}` flops/s) and the pairwise form
+(:math:`5\cdot10^{-8}` s per pair of stacked rows), plus :math:`10r^3` flops per block.
 """
 
 from __future__ import annotations
@@ -27,16 +35,23 @@ from typing import Any
 from ..errors import LMISizeError
 from ..utils.resources import check_memory
 from .network_blocks import _lk_spec, _Unknowns
+from .network_ipm import CHUNK_ENTRIES, GRAM_BYTES, PAIR_SECONDS
 
 __all__ = ["network_lmi_estimate", "check_network_lmi_size"]
 
 _FLOPS_PER_SECOND = 1e10
 _ITERATIONS = 30
+#: Average row support of a coefficient matrix, in units of N q (times 1 + links/groups).
+_RHO_FACTOR = 0.6
+#: Stored nonzeros per stacked coefficient row (measured 2.1).
+_NNZ_PER_ROW = 4.0
+#: Seconds per r^2 entry of one evaluation of one block during the sparse assembly.
+_BUILD_SECONDS = 7e-8
 
 
 def network_lmi_estimate(method: str, P: int, N: int, q: int, deltas: Any, structure: str,
-                         *, synthesis: bool = False,
-                         solver: str | None = None) -> tuple[float, float, dict[str, Any]]:
+                         *, synthesis: bool = False, solver: str | None = None,
+                         n_links: int | None = None) -> tuple[float, float, dict[str, Any]]:
     r"""Estimated peak bytes, rough seconds and the driving sizes of one network LMI.
 
     Parameters
@@ -45,12 +60,17 @@ def network_lmi_estimate(method: str, P: int, N: int, q: int, deltas: Any, struc
     P, N, q : int
         Topologies, followers, observer order.
     deltas : sequence of (float or None)
-        Derivative bounds of the *active* delay groups (one per group with sigma > 0).
+        Derivative bounds of the *active* delay groups (one per group with sigma > 0),
+        or of the merged groups when ``n_links`` is given.
     structure : {"kron", "agent", "full"}
     synthesis : bool
         The descriptor synthesis LMI (gain and slack unknowns, one more block row).
     solver : str, optional
         None / ``"ipm"`` (in-house interior point), or a cvxpy solver name.
+    n_links : int, optional
+        Merged delay groups (:mod:`tvof_control.lmi.network_grouping`): the number of
+        original delayed groups, each keeping its delayed state; ``deltas`` then lists
+        the merged groups.
 
     Returns
     -------
@@ -65,30 +85,52 @@ def network_lmi_estimate(method: str, P: int, N: int, q: int, deltas: Any, struc
     >>> sizes["unknowns"], sizes["rows per block"], round(b / 2**30)
     (792, 840, 33)
     """
-    G = len(deltas)
-    k = 2 if method == "jensen" else 4
-    r = (1 + k * G + (1 if synthesis else 0)) * N * q
+    K = len(deltas)
+    L = K if n_links is None else int(n_links)
+    n = N * q
+    syn = 1 if synthesis else 0
+    if n_links is None:
+        r = (1 + (2 if method == "jensen" else 4) * K + syn) * n
+    else:  # merged groups: one delayed state per original group, one sigma-state per merged
+        r = (1 + (1 if method == "jensen" else 3) * L + K + syn) * n
     m = _Unknowns(_lk_spec(method, N, q, list(deltas), structure)).size + (
         2 * q * q if synthesis else 0)
-    dense = float(m + 1) * r * r * 8.0
     name = (solver or "ipm").upper()
-    if name in ("IPM", "CVXOPT"):
+    dense = float(m + 1) * r * r * 8.0  # a dense (m, r, r) coefficient tensor (cvxpy paths)
+    # average row support of one coefficient matrix (measured: 28 rows for the 17-group
+    # problem of issue 20, n = 24; a merged group's matrix meets all its links)
+    rho = min(float(r), _RHO_FACTOR * n * (1.0 + L / max(K, 1)))
+    stacked = m * rho                                  # stacked rows of one block
+    builds = (2 if synthesis else 1) * m * P * _BUILD_SECONDS * r * r
+    if name == "IPM":
+        sparse = P * stacked * _NNZ_PER_ROW * 16.0 * (2 if synthesis else 1)
+        est = (sparse + 12.0 * P * r * r * 8.0 + (P + 2) * r * r * 8.0
+               + stacked * r * 8.0 + 3.0 * CHUNK_ENTRIES * 8.0
+               + ((m + 1) * r * r * 8.0 if (m + 1) * r * r * 8.0 <= GRAM_BYTES else 0.0))
+        per_block = min(float(m) ** 2 * r * r / 5e9 if (m + 1) * r * r * 8.0 <= GRAM_BYTES
+                        else float("inf"),
+                        PAIR_SECONDS * stacked ** 2)
+        seconds = builds + _ITERATIONS * P * (per_block + 10.0 * r**3 / _FLOPS_PER_SECOND)
+    elif name == "CVXOPT":
         est = (2 * P + 2) * dense * (2 if synthesis else 1)
+        seconds = _ITERATIONS * P * (4.0 * m * r**3 + float(m) ** 2 * r**2) / _FLOPS_PER_SECOND
     elif name == "SCS":
         est = 0.1 * P * dense * 3
+        seconds = 2000 * P * 10.0 * r**3 / _FLOPS_PER_SECOND   # eigendecompositions
     else:  # Clarabel and the other cvxpy interior points: dense cone scaling in the KKT
         est = P * (r * (r + 1) / 2.0) ** 2 * 8.0 + 0.1 * P * dense * 3
-    flops = P * (4.0 * m * r**3 + float(m) ** 2 * r**2)
-    seconds = _ITERATIONS * flops / _FLOPS_PER_SECOND
+        seconds = _ITERATIONS * P * (r * (r + 1) / 2.0) ** 3 / 3.0 / _FLOPS_PER_SECOND
     sizes = {"unknowns": m, "rows per block": r, "followers N": N, "q": q,
-             "delay groups": G, "topologies": P, "structure": structure,
+             "delay groups": L, "topologies": P, "structure": structure,
              "solver": solver or "ipm"}
+    if n_links is not None:
+        sizes["merged groups"] = K
     return est, seconds, sizes
 
 
 def check_network_lmi_size(method: str, P: int, N: int, q: int, deltas: Any, structure: str,
                            *, synthesis: bool = False, solver: str | None = None,
-                           max_memory: Any = None) -> float:
+                           max_memory: Any = None, n_links: int | None = None) -> float:
     """Raise :class:`~tvof_control.errors.LMISizeError` when the network LMI of these sizes
     would exceed ``max_memory`` (see :func:`network_lmi_estimate`); returns the estimate.
 
@@ -101,7 +143,8 @@ def check_network_lmi_size(method: str, P: int, N: int, q: int, deltas: Any, str
     tvof_control.errors.LMISizeError: the network jensen analysis LMI needs about ...
     """
     est, sec, sizes = network_lmi_estimate(method, P, N, q, deltas, structure,
-                                           synthesis=synthesis, solver=solver)
+                                           synthesis=synthesis, solver=solver,
+                                           n_links=n_links)
     hints = [
         f"fewer than {sizes['delay groups']} delay groups (links given one shared Delay "
         "object form one group; the unknowns and the block rows grow with the groups)",

@@ -27,6 +27,7 @@ from ..errors import CertificateError
 from ..utils.jsonio import to_json
 from .certificate import Verification, verification_of
 from .network_blocks import _active_groups, _phi, _positivity
+from .network_grouping import GroupMerge, merged_phi
 
 # The validation helpers below are internal to this package (used by its modules,
 # documented in their docstrings, not part of the user API).
@@ -42,8 +43,10 @@ def _npz(path: str | os.PathLike) -> Path:
 
 
 def network_blocks_numpy(method: str, S: np.ndarray, K1: np.ndarray, Ls: np.ndarray,
-                         sigmas: np.ndarray, deltas, labels, mats: dict[str, np.ndarray]):
-    """Every block of the network LMI, rebuilt in numpy: [(name, kind, M)]."""
+                         sigmas: np.ndarray, deltas, labels, mats: dict[str, np.ndarray],
+                         grouping: GroupMerge | None = None):
+    """Every block of the network LMI, rebuilt in numpy: [(name, kind, M)]; with a
+    ``grouping`` the merged LMI (:mod:`tvof_control.lmi.network_grouping`)."""
     P_, G, N, _ = Ls.shape
     n = N * S.shape[0]
     act = _active_groups(sigmas)
@@ -57,7 +60,16 @@ def network_blocks_numpy(method: str, S: np.ndarray, K1: np.ndarray, Ls: np.ndar
         xdot = {"x": Ap}
         for j, l in enumerate(act):
             xdot[f"t{j}"] = -np.kron(Ls[p, l], K1)
-        out.append((f"LMI[{labels[p]}]", "negative", _phi(method, n, mats, sig_a, dl_a, xdot)))
+        if grouping is None:
+            M = _phi(method, n, mats, sig_a, dl_a, xdot)
+        else:
+            of = grouping.cluster_of()
+            M = merged_phi(method, n, mats, grouping, act,
+                           np.array([grouping.sigmas[of[l]] for l in act]),
+                           tuple(grouping.deltas[of[l]] for l in act), xdot)
+        out.append((f"LMI[{labels[p]}]", "negative", M))
+    if grouping is not None:
+        dl_a = tuple(grouping.deltas)
     out += [(name, "positive", M) for name, M in _positivity(method, n, mats, dl_a)]
     return out
 
@@ -105,7 +117,8 @@ def verify_network(cert: Any, S: Any = None, K1: Any = None,
         raise CertificateError("network certificate lacks the LK matrix P")
     try:
         blocks = network_blocks_numpy(cert.method, S, K1, Ls, np.asarray(cert.sigmas, float),
-                                      cert.deltas, list(cert.topologies), mats)
+                                      cert.deltas, list(cert.topologies), mats,
+                                      getattr(cert, "grouping", None))
     except (KeyError, ValueError) as exc:
         raise CertificateError(f"network certificate matrices do not fit its LMI: {exc}") from exc
     return verification_of(blocks, mats, f"network {cert.method} LMI ({len(cert.topologies)} "
@@ -127,6 +140,8 @@ def network_metadata(cert: Any) -> dict[str, Any]:
         "details": to_json(cert.details, complex_as="repr"),
         "matrices": sorted(cert.matrices),
         "system": sorted(k for k in ("S", "K1", "groups") if getattr(cert, k) is not None),
+        "grouping": (None if getattr(cert, "grouping", None) is None
+                     else cert.grouping.to_json()),
     }
 
 
@@ -196,6 +211,8 @@ def load_network_certificate(cls: type, path: str | os.PathLike) -> Any:
             solve_time=float(meta["solve_time"]), status=str(meta["status"]),
             details=dict(meta["details"]), structure=str(meta["structure"]),
             S=sysd.get("S"), K1=sysd.get("K1"), groups=sysd.get("groups"),
+            grouping=(None if meta.get("grouping") is None
+                      else GroupMerge.from_json(meta["grouping"])),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise CertificateError(f"{p}: inconsistent network certificate: {exc!r}") from exc

@@ -28,13 +28,11 @@ from .network_blocks import (
     _NET_SYNTHESIS_OPTIONS,
     STRUCTURES,
     _active_groups,
-    _affine_blocks,
     _Blocks,
     _check_groups_delays,
     _check_method,
     _check_structure,
     _check_topologies,
-    _ipm_max_t,
     _k_of,
     _lk_spec,
     _LKVariables,
@@ -49,6 +47,7 @@ from .network_blocks import (
     _use_ipm,
 )
 from .network_budget import check_network_lmi_size
+from .network_ipm import ipm_max_t_sparse, sparse_affine_blocks
 
 __all__ = ["network_observer_gain"]
 
@@ -195,13 +194,13 @@ class _NetworkSynthesisLMI:
         if self._ipm is None:
             self._ipm = {}
         if key not in self._ipm:  # affine in eps: the blocks at eps = 0 and the eps term
-            b0 = _affine_blocks(lambda v: self._ipm_blocks(v, 0.0, only), self.unknowns)
-            be = _affine_blocks(lambda v: self._ipm_eps_blocks(v, only), self.unknowns)
+            b0 = sparse_affine_blocks(lambda v: self._ipm_blocks(v, 0.0, only), self.unknowns)
+            be = sparse_affine_blocks(lambda v: self._ipm_eps_blocks(v, only), self.unknowns)
             self._ipm[key] = (b0, be)
         b0, be = self._ipm[key]
         blocks = [(B0 + eps * be[k][0], A0 + eps * be[k][1], d) if k < len(be) else (B0, A0, d)
                   for k, (B0, A0, d) in enumerate(b0)]
-        x, t, status, _ = _ipm_max_t(blocks, options=_IPM_SYNTHESIS)
+        x, t, status, _ = ipm_max_t_sparse(blocks, options=_IPM_SYNTHESIS)
         if x is None:
             return None, None, t, status, None
         vals = self.unknowns.unpack(x)
