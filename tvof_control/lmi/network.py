@@ -97,7 +97,7 @@ from .network_blocks import (
     _Unknowns,
     _use_ipm,
 )
-from .network_budget import check_network_lmi_size
+from .network_budget import DEFAULT_MAX_SECONDS, check_network_lmi_size, fitting_grouping
 from .network_grouping import GroupMerge, collapse, merge_delay_groups, merged_phi, rows_per_block
 from .network_io import load_network_certificate, save_network_certificate, verify_network
 from .network_ipm import ipm_max_t_sparse, sparse_affine_blocks
@@ -525,6 +525,24 @@ def _grouping(merge_groups: Any, sig: np.ndarray, dl: Sequence[Any]) -> GroupMer
     return gm
 
 
+def resolve_grouping(merge_groups: Any, method: str, shape: tuple[int, ...], q: int,
+                     sig: np.ndarray, dl: Sequence[Any], structure: str, *,
+                     synthesis: bool = False, solver: str | None = None,
+                     max_memory: Any = None, max_seconds: float | None = None
+                     ) -> tuple[GroupMerge | None, dict[str, Any] | None]:
+    """``(grouping, record)`` of ``merge_groups`` (record only for "auto")."""
+    if isinstance(merge_groups, str):
+        if merge_groups != "auto":
+            raise LMIError(f"merge_groups must be None, 'auto', an integer >= 1 or a partition "
+                           f"of the delay groups, got {merge_groups!r}")
+        gm, rec = fitting_grouping(method, shape[0], shape[2], q, sig, dl, structure,
+                                   synthesis=synthesis, solver=solver,
+                                   max_memory=max_memory, max_seconds=max_seconds)
+        rec["grouping"] = "exact" if gm is None else gm.to_json()
+        return gm, rec
+    return _grouping(merge_groups, sig, dl), None
+
+
 def _labels(labels, P_):
     if labels is None:
         return [f"topology {p}" for p in range(P_)]
@@ -578,6 +596,7 @@ def certify_network(
     structure: str | Sequence[str] = "auto",
     max_memory: Any = None,
     merge_groups: Any = None,
+    max_seconds: float | None = DEFAULT_MAX_SECONDS,
 ) -> NetworkCertificate:
     r"""Certify the stacked observer error for arbitrary switching and per-group delays.
 
@@ -635,8 +654,11 @@ def certify_network(
         memory). The LMI's size is estimated before anything is assembled
         (:func:`tvof_control.lmi.network_budget.network_lmi_estimate`); "auto" skips the
         structures that do not fit.
-    merge_groups : int, sequence of sequences of int, GroupMerge or None
-        None: the exact grouping (one functional term per delay group). An integer K:
+    merge_groups : None, "auto", int, sequence of sequences of int or GroupMerge
+        None: the exact grouping (one functional term per delay group). ``"auto"``: the
+        exact grouping when its estimate fits ``max_memory`` and ``max_seconds``, else
+        the merge into the most groups that fits
+        (:func:`tvof_control.lmi.network_budget.fitting_grouping`). An integer K:
         merge the delayed groups into at most K merged groups
         (:func:`tvof_control.lmi.network_grouping.merge_delay_groups`), or an explicit
         partition of the group indices. The merged LMI keeps one delayed state per
@@ -644,7 +666,9 @@ def certify_network(
         envelope bounds (largest sigma, largest delta): a certificate of it certifies the
         original delays (:doc:`/theory/network`, section 5). Fewer unknowns and rows
         (Jensen :math:`(1 + G + K)Nq`), more conservative. The certificate records it
-        (``grouping``).
+        (``grouping``; ``details["grouping_choice"]`` says why for "auto").
+    max_seconds : float or None, default 300
+        Time budget of the (rough) estimate for ``merge_groups="auto"``.
 
     Returns
     -------
@@ -681,9 +705,11 @@ def certify_network(
     labels = _labels(topology_labels, Ls.shape[0])
     tried: list[tuple[str, float, float]] = []
     act = _active_groups(sig)
-    grouping = _grouping(merge_groups, sig, dl)
-    size_deltas = [dl[l] for l in act] if grouping is None else list(grouping.deltas)
     seq = _structures_for(_check_structure(structure), method, Ls.shape, S.shape[0])
+    grouping, choice = resolve_grouping(merge_groups, method, Ls.shape, S.shape[0], sig, dl,
+                                        seq[0], solver=solver, max_memory=max_memory,
+                                        max_seconds=max_seconds)
+    size_deltas = [dl[l] for l in act] if grouping is None else list(grouping.deltas)
     for i, struct in enumerate(seq):
         try:
             check_network_lmi_size(method, Ls.shape[0], Ls.shape[2], S.shape[0],
@@ -702,7 +728,8 @@ def certify_network(
             break
     return _finish(prob, S, K1, Ls, sig, dl, labels, mats, margins, worst, used, status, tval,
                    t0, exact_check,
-                   {"structures_tried": [(st, float(w), float(dt)) for st, w, dt in tried]})
+                   {"structures_tried": [(st, float(w), float(dt)) for st, w, dt in tried],
+                    **({} if choice is None else {"grouping_choice": choice})})
 
 
 # --------------------------------------------------------------------------- problem level

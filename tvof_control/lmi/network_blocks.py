@@ -207,11 +207,17 @@ class _Blocks:
             return sym(cp.bmat(rows))
         # numpy: place the nonzero blocks (np.block of mostly zero blocks was 90 % of the
         # build time of a 35 x 35-block LMI)
+        # and symmetrize block by block: 0.5 (M + M^T), the same sums as sym() of the
+        # whole matrix without its full-size transpose
         n, pos = self.n, {a: i for i, a in enumerate(self.names)}
         out = np.zeros((len(self.names) * n,) * 2)
-        for (a, b), M in self.blocks.items():
-            out[pos[a] * n:(pos[a] + 1) * n, pos[b] * n:(pos[b] + 1) * n] = M
-        return sym(out)
+        keys = set(self.blocks) | {(b, a) for a, b in self.blocks}
+        for a, b in keys:
+            M, Mt = self.blocks.get((a, b)), self.blocks.get((b, a))
+            M = zero if M is None else M
+            Mt = zero if Mt is None else Mt
+            out[pos[a] * n:(pos[a] + 1) * n, pos[b] * n:(pos[b] + 1) * n] = 0.5 * (M + Mt.T)
+        return out
 
 
 def _names(method: str, G: int, descriptor: bool) -> list[str]:

@@ -33,11 +33,12 @@ from __future__ import annotations
 from typing import Any
 
 from ..errors import LMISizeError
-from ..utils.resources import check_memory
+from ..utils.resources import check_memory, default_max_memory, format_bytes, parse_memory
 from .network_blocks import _lk_spec, _Unknowns
+from .network_grouping import GroupMerge, merge_delay_groups
 from .network_ipm import CHUNK_ENTRIES, GRAM_BYTES, PAIR_SECONDS
 
-__all__ = ["network_lmi_estimate", "check_network_lmi_size"]
+__all__ = ["network_lmi_estimate", "check_network_lmi_size", "fitting_grouping"]
 
 _FLOPS_PER_SECOND = 1e10
 _ITERATIONS = 30
@@ -160,3 +161,62 @@ def check_network_lmi_size(method: str, P: int, N: int, q: int, deltas: Any, str
     check_memory(est, f"the network {method} {kind} LMI", sizes, hints,
                  max_memory=max_memory, seconds=sec, error=LMISizeError)
     return est
+
+
+#: Default time budget (seconds) of the estimate with which ``merge_groups="auto"`` keeps
+#: the exact grouping.
+DEFAULT_MAX_SECONDS = 300.0
+
+
+def fitting_grouping(method: str, P: int, N: int, q: int, sigmas: Any, deltas: Any,
+                     structure: str = "kron", *, synthesis: bool = False,
+                     solver: str | None = None, max_memory: Any = None,
+                     max_seconds: float | None = DEFAULT_MAX_SECONDS
+                     ) -> tuple[GroupMerge | None, dict[str, Any]]:
+    """The grouping of ``merge_groups="auto"``: the exact one when its estimate fits
+    ``max_memory`` and ``max_seconds``, else the merge into the most groups K that fits
+    (:func:`tvof_control.lmi.network_grouping.merge_delay_groups`).
+
+    Returns ``(grouping, record)``: ``grouping`` None for the exact grouping; ``record``
+    says what was estimated (``exact_bytes``, ``exact_seconds``, ``budget_bytes``,
+    ``budget_seconds``, ``merged_to``, ``reason``).
+
+    Examples
+    --------
+    >>> from tvof_control.lmi.network_budget import fitting_grouping
+    >>> sig = [0.01 + 0.002 * k for k in range(17)]
+    >>> gm, rec = fitting_grouping("jensen", 3, 6, 4, sig, [0.0] * 17, max_memory="2GiB",
+    ...                            max_seconds=120)
+    >>> gm.n_merged < 17, rec["reason"].startswith("the exact grouping")
+    (True, True)
+    """
+    sig = [float(s) for s in sigmas]
+    dl = list(deltas)
+    budget = default_max_memory() if max_memory is None else parse_memory(max_memory)
+    live = [l for l, s in enumerate(sig) if s > 0]
+    est, sec, _ = network_lmi_estimate(method, P, N, q, [dl[l] for l in live], structure,
+                                       synthesis=synthesis, solver=solver)
+    rec: dict[str, Any] = {"exact_bytes": est, "exact_seconds": sec, "budget_bytes": budget,
+                           "budget_seconds": max_seconds, "merged_to": None,
+                           "reason": "the exact grouping fits"}
+    limit = float("inf") if max_seconds is None else float(max_seconds)
+    if (est <= budget and sec <= limit) or len(live) <= 1:
+        return None, rec
+    over = []
+    if est > budget:
+        over.append(f"needs about {format_bytes(est)} > max_memory {format_bytes(budget)}")
+    if sec > limit:
+        over.append(f"is estimated at {sec:.0f} s > max_seconds {limit:g} s")
+    for K in range(len(live) - 1, 0, -1):
+        gm = merge_delay_groups(sig, dl, K)
+        e, s_, _ = network_lmi_estimate(method, P, N, q, list(gm.deltas), structure,
+                                        synthesis=synthesis, solver=solver,
+                                        n_links=len(live))
+        if (e <= budget and s_ <= limit) or K == 1:
+            rec.update(merged_to=K, merged_bytes=e, merged_seconds=s_,
+                       reason=(f"the exact grouping ({len(live)} delay groups) "
+                               + " and ".join(over)
+                               + f"; merged into {K} groups with envelope bounds "
+                               f"(estimate {format_bytes(e)}, {s_:.0f} s)"))
+            return gm, rec
+    return None, rec  # pragma: no cover - K == 1 returns

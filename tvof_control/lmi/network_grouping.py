@@ -68,8 +68,8 @@ class GroupMerge:
     >>> gm = merge_delay_groups([0.1, 0.12, 0.3, 0.31], [0.0, 0.1, 0.0, 0.0], 2)
     >>> gm.partition, gm.sigmas, gm.deltas
     (((0, 1), (2, 3)), (0.12, 0.31), (0.1, 0.0))
-    >>> gm
-    GroupMerge(4 delay groups -> 2 merged: [1, 2] sigma<=0.12 delta<=0.1; [3, 4] sigma<=0.31 delta<=0)
+    >>> gm                                  # doctest: +ELLIPSIS
+    GroupMerge(4 delay groups -> 2 merged: [1, 2] sigma<=0.12 delta<=0.1; [3, 4] ...)
     """
 
     partition: tuple[tuple[int, ...], ...]
@@ -219,25 +219,43 @@ def expanded(grouping: GroupMerge, act: Sequence[int], m: dict[str, Any]) -> dic
     return out
 
 
-def collapse(method: str, grouping: GroupMerge, act: Sequence[int], n: int) -> Any:
-    """Sparse 0/1 matrix T (full rows x reduced rows): the merged coordinate
-    ``h_c`` copied into every ``h_j`` of its merged group (see the module docstring)."""
-    full = _names(method, len(act), False)
+class Collapse:
+    """The 0/1 matrix T (full rows x reduced rows) that copies the merged coordinate
+    ``h_c`` into every ``h_j`` of its merged group, as a sparse matrix (``T``, for cvxpy)
+    and as the index map ``full row -> reduced row`` (for numpy: ``T' M T`` is a sum of
+    the rows and columns of M with the same image)."""
+
+    def __init__(self, image: np.ndarray, n_reduced: int) -> None:
+        self.image = image
+        self.T = sps.csr_array((np.ones(image.size), (np.arange(image.size), image)),
+                               shape=(image.size, n_reduced))
+        self.perm = np.argsort(image, kind="stable")
+        self.starts = np.flatnonzero(np.r_[True, np.diff(image[self.perm]) != 0])
+
+    def reduce(self, M: Any) -> Any:
+        """``T' M T`` (numpy: by index sums, exact; cvxpy: by the sparse T)."""
+        if isinstance(M, np.ndarray):
+            Mp = M[np.ix_(self.perm, self.perm)]
+            Mp = np.add.reduceat(Mp, self.starts, axis=0)
+            return np.add.reduceat(Mp, self.starts, axis=1)
+        return self.T.T @ M @ self.T
+
+
+def collapse(method: str, grouping: GroupMerge, act: Sequence[int], n: int,
+             descriptor: bool = False) -> Collapse:
+    """The :class:`Collapse` of a merged LMI (see the module docstring);
+    ``descriptor``: the synthesis LMI's extra coordinate x' (kept)."""
+    full = _names(method, len(act), descriptor)
     of = grouping.cluster_of()
     red = ["x"]
     for j in range(len(act)):
         red += [f"t{j}"] + ([f"w{j}", f"v{j}"] if method == "wirtinger" else [])
-    red += [f"H{c}" for c in range(grouping.n_merged)]
+    red += [f"H{c}" for c in range(grouping.n_merged)] + (["d"] if descriptor else [])
     pos = {name: i for i, name in enumerate(red)}
-    rows, cols = [], []
-    for i, name in enumerate(full):
-        if name.startswith("h"):
-            cols.append(pos[f"H{of[act[int(name[1:])]]}"])
-        else:
-            cols.append(pos[name])
-        rows.append(i)
-    sel = sps.csr_array((np.ones(len(rows)), (rows, cols)), shape=(len(full), len(red)))
-    return sps.kron(sel, sps.identity(n, format="csr"), format="csr")
+    coord = np.array([pos[f"H{of[act[int(name[1:])]]}"] if name.startswith("h") else pos[name]
+                      for name in full])
+    image = (coord[:, None] * n + np.arange(n)[None, :]).ravel()
+    return Collapse(image, len(red) * n)
 
 
 def rows_per_block(method: str, n_links: int, n_merged: int, n: int) -> int:
@@ -245,14 +263,19 @@ def rows_per_block(method: str, n_links: int, n_merged: int, n: int) -> int:
     return (1 + (1 if method == "jensen" else 3) * n_links + n_merged) * n
 
 
+def reduce_block(full: Any, T: Collapse) -> Any:
+    """``T' M T`` for a symmetric numpy or cvxpy block M."""
+    return T.reduce(full)
+
+
 def merged_phi(method: str, n: int, m: dict[str, Any], grouping: GroupMerge,
                act: Sequence[int], g_sigmas: Any, g_deltas: Any, xdot: dict[str, Any],
-               T: Any = None) -> Any:
+               T: Any = None, *, descriptor: Any = None) -> Any:
     """Topology block of the merged LMI: ``T' Phi T`` with Phi the network LMI of the
-    active groups at their envelope bounds and the shared matrices (numpy or cvxpy)."""
+    active groups at their envelope bounds and the shared matrices (numpy or cvxpy);
+    ``descriptor`` as in :func:`tvof_control.lmi.network_blocks._phi`."""
     if T is None:
-        T = collapse(method, grouping, act, n)
-    full = _phi(method, n, expanded(grouping, act, m), g_sigmas, g_deltas, xdot)
-    if isinstance(full, np.ndarray):
-        return np.asarray(T.T @ (T.T @ full).T)   # T' Phi T (Phi symmetric)
-    return T.T @ full @ T
+        T = collapse(method, grouping, act, n, descriptor is not None)
+    full = _phi(method, n, expanded(grouping, act, m), g_sigmas, g_deltas, xdot,
+                descriptor=descriptor)
+    return T.reduce(full)

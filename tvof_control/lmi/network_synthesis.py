@@ -22,6 +22,7 @@ from .network import (
     _finish,
     _labels,
     certify_network,
+    resolve_grouping,
 )
 from .network_blocks import (
     _IPM_SYNTHESIS,
@@ -46,13 +47,15 @@ from .network_blocks import (
     _Unknowns,
     _use_ipm,
 )
-from .network_budget import check_network_lmi_size
+from .network_budget import DEFAULT_MAX_SECONDS, check_network_lmi_size
+from .network_grouping import collapse, merged_phi, reduce_block
 from .network_ipm import ipm_max_t_sparse, sparse_affine_blocks
 
 __all__ = ["network_observer_gain"]
 
 
-def _from_synthesis(S, K1, Ls, sig, dl, labels, method, structure, X0, lk, exact_check):
+def _from_synthesis(S, K1, Ls, sig, dl, labels, method, structure, X0, lk, exact_check,
+                    grouping=None):
     r"""The analysis certificate of K1 read off the synthesis solution, or None.
 
     The synthesis LMI at (X0, Y, M~) is the descriptor LMI of K1 = Y X0^{-1} after the
@@ -76,7 +79,7 @@ def _from_synthesis(S, K1, Ls, sig, dl, labels, method, structure, X0, lk, exact
     # scale: the LMIs are homogeneous in the LK matrices; P <= I as in the analysis LMI
     scale = 1.0 / max(float(np.linalg.eigvalsh(mats["P"])[-1]), 1e-300)
     mats = {k: v * scale for k, v in mats.items()}
-    prob = NetworkLMIProblem(method, S, K1, Ls, sig, dl, labels, structure)
+    prob = NetworkLMIProblem(method, S, K1, Ls, sig, dl, labels, structure, grouping)
     margins, worst = _numpy_margins(prob.numeric_blocks(mats), mats)
     if not worst > RTOL:
         return None
@@ -99,7 +102,8 @@ class _NetworkSynthesisLMI:
     built once for eps = 0 and eps = 1.
     """
 
-    def __init__(self, method, S, Ls, sigmas, deltas, gain_bound, structure="kron"):
+    def __init__(self, method, S, Ls, sigmas, deltas, gain_bound, structure="kron",
+                 grouping=None):
         P_, G, N, _ = Ls.shape
         q = S.shape[0]
         self.method, self.n, self.N, self.q = method, N * q, N, q
@@ -109,6 +113,13 @@ class _NetworkSynthesisLMI:
         self.dl = tuple(deltas[l] for l in self.act)
         self.gain_bound = gain_bound
         self.structure = structure
+        self.grouping = grouping  # merged delay groups (network_grouping)
+        if grouping is not None:
+            of = grouping.cluster_of()
+            self.g_sig = np.array([grouping.sigmas[of[l]] for l in self.act])
+            self.g_dl = tuple(grouping.deltas[of[l]] for l in self.act)
+            self.sig, self.dl = np.array(grouping.sigmas), tuple(grouping.deltas)
+            self._T = collapse(method, grouping, self.act, N * q, True)
         self.spec = _lk_spec(method, N, q, self.dl, structure)
         self.unknowns = _Unknowns({**self.spec, "slack X0": [(q, False)], "gain Y": [(q, False)]})
         self._cvx = None
@@ -140,8 +151,7 @@ class _NetworkSynthesisLMI:
             t = cp.Variable(name="t")
             vertex = []
             for row in self._rows(X0, Y, cp.kron):
-                phi = _phi(self.method, self.n, lk.full, self.sig, self.dl, {"d": 1.0},
-                           descriptor=(row, eps))
+                phi = self._block(lk.full, row, eps)
                 vertex.append([phi << -t * np.eye(phi.shape[0])])
             common = lk.positivity(self.method, self.dl, t) + lk.bounds(RHO_SYN, RHO_SYN)
             common += [X0 + X0.T >> 2 * np.eye(q), norm_bound(X0, RHO_X),
@@ -160,8 +170,7 @@ class _NetworkSynthesisLMI:
         out = []
         for p, row in enumerate(self._rows(X0, Y, np.kron)):
             if only is None or p == only:
-                out.append((-_phi(self.method, self.n, full, self.sig, self.dl, {"d": 1.0},
-                                  descriptor=(row, eps)), 1))
+                out.append((-self._block(full, row, eps), 1))
         sz = self.n if self.structure == "full" else q
         for a in range(len(lkp["P"])):
             m = {name: vs[a] for name, vs in lkp.items()}
@@ -179,15 +188,24 @@ class _NetworkSynthesisLMI:
         """d/d eps of the topology blocks of :meth:`_ipm_blocks` (they come first):
         ``-He(e_d^T row)``, the eps term of the descriptor LMI (linear in X0, Y)."""
         X0, Y = parts["slack X0"][0], parts["gain Y"][0]
-        names = _names(self.method, len(self.sig), True)
+        names = _names(self.method, len(self.act), True)
         out = []
         for p, row in enumerate(self._rows(X0, Y, np.kron)):
             if only is None or p == only:
                 B = _Blocks(names, self.n)
                 for a, ca in row.items():
                     B.quad({"d": 1.0}, ca, {a: 1.0}, he=True)
-                out.append((-B.matrix(), 1))
+                M = B.matrix()
+                out.append((-(M if self.grouping is None else reduce_block(M, self._T)), 1))
         return out
+
+    def _block(self, lkfull, row, eps):
+        """Topology block of the descriptor LMI (merged: T' Phi T, network_grouping)."""
+        if self.grouping is None:
+            return _phi(self.method, self.n, lkfull, self.sig, self.dl, {"d": 1.0},
+                        descriptor=(row, eps))
+        return merged_phi(self.method, self.n, lkfull, self.grouping, self.act, self.g_sig,
+                          self.g_dl, {"d": 1.0}, self._T, descriptor=(row, eps))
 
     def _solve_ipm(self, eps, only):
         key = only
@@ -293,6 +311,8 @@ def network_observer_gain(
     structure: str | Sequence[str] = "auto",
     certify_structure: str | Sequence[str] = "auto",
     max_memory: Any = None,
+    merge_groups: Any = None,
+    max_seconds: float | None = DEFAULT_MAX_SECONDS,
 ) -> tuple[np.ndarray, NetworkCertificate]:
     r"""Synthesize one observer gain K1 for switching directed topologies and delay groups.
 
@@ -332,6 +352,16 @@ def network_observer_gain(
         :func:`tvof_control.utils.resources.default_max_memory`); the synthesis and
         analysis LMIs are sized before assembly and refused with
         :class:`~tvof_control.errors.LMISizeError` when they do not fit.
+    merge_groups : None, "auto", int, partition or GroupMerge
+        As in :func:`tvof_control.lmi.certify_network`: None the exact grouping, an
+        integer K or a partition the sound merge of the delay groups (envelope bounds,
+        shared LK matrices; :doc:`/theory/network` section 5), ``"auto"`` the exact
+        grouping when its estimate fits ``max_memory`` and ``max_seconds``, else the
+        merge into the most groups that fits. The synthesis and the certificate use the
+        same grouping (``certificate.grouping``).
+    max_seconds : float or None, default 300
+        Time budget of the estimate for ``merge_groups="auto"`` (rough estimates,
+        :mod:`tvof_control.lmi.network_budget`).
 
     Returns
     -------
@@ -383,11 +413,12 @@ def network_observer_gain(
         X0, lk = solutions.get((struct, eps), (None, None))
         if X0 is not None and lk:  # the synthesis solution itself, checked in numpy
             cert = _from_synthesis(S, K1, Ls, sig, dl, labels, method, struct, X0, lk,
-                                   exact_check)
+                                   exact_check, grouping)
         if cert is None:  # else solve the analysis LMI with K1 fixed
             cert = certify_network(S, K1, Ls, sig, dl, method, topology_labels=labels,
                                    exact_check=exact_check, solver=solver,
-                                   structure=certify_structure, max_memory=max_memory)
+                                   structure=certify_structure, max_memory=max_memory,
+                                   merge_groups=grouping)
         if not cert.feasible:
             rejected.add((struct, eps))
             return None
@@ -396,20 +427,27 @@ def network_observer_gain(
             synthesis_method=method, synthesis_structure=struct,
             synthesis_time=t0 - t_start, certification_time=time.perf_counter() - t0,
         )
+        if choice is not None:
+            cert.details["grouping_choice"] = choice
         return cert
 
     syn = None
     act = _active_groups(sig)
+    grouping, choice = resolve_grouping(merge_groups, method, Ls.shape, S.shape[0], sig, dl,
+                                        structures[0], synthesis=True, solver=solver,
+                                        max_memory=max_memory, max_seconds=max_seconds)
+    size_deltas = [dl[l] for l in act] if grouping is None else list(grouping.deltas)
     for i, struct in enumerate(structures):
         try:
             check_network_lmi_size(method, Ls.shape[0], Ls.shape[2], S.shape[0],
-                                   [dl[l] for l in act], struct, synthesis=True,
-                                   solver=solver, max_memory=max_memory)
+                                   size_deltas, struct, synthesis=True,
+                                   solver=solver, max_memory=max_memory,
+                                   n_links=None if grouping is None else len(act))
         except LMISizeError:
             if i == 0 or len(structures) == 1:
                 raise
             continue  # a larger structure of the "auto" cascade does not fit: skip it
-        syn = _NetworkSynthesisLMI(method, S, Ls, sig, dl, float(gain_bound), struct)
+        syn = _NetworkSynthesisLMI(method, S, Ls, sig, dl, float(gain_bound), struct, grouping)
         mine = []
         for eps in order:
             K1, tval, status = syn.solve(eps, solver)
