@@ -98,7 +98,14 @@ from .network_blocks import (
     _use_ipm,
 )
 from .network_budget import DEFAULT_MAX_SECONDS, check_network_lmi_size, fitting_grouping
-from .network_grouping import GroupMerge, collapse, merge_delay_groups, merged_phi, rows_per_block
+from .network_grouping import (
+    DelayGroupMergeWarning,
+    GroupMerge,
+    collapse,
+    merge_delay_groups,
+    merged_phi,
+    rows_per_block,
+)
 from .network_io import load_network_certificate, save_network_certificate, verify_network
 from .network_ipm import ipm_max_t_sparse, sparse_affine_blocks
 
@@ -539,6 +546,11 @@ def resolve_grouping(merge_groups: Any, method: str, shape: tuple[int, ...], q: 
                                    synthesis=synthesis, solver=solver,
                                    max_memory=max_memory, max_seconds=max_seconds)
         rec["grouping"] = "exact" if gm is None else gm.to_json()
+        if gm is not None:
+            warnings.warn(f"network {method} {'synthesis' if synthesis else 'analysis'} LMI: "
+                          f"{rec['reason']}: {gm!r}. A certificate of the merged LMI "
+                          "certifies the original delays (docs/theory/network.md, section 5)",
+                          DelayGroupMergeWarning, stacklevel=3)
         return gm, rec
     return _grouping(merge_groups, sig, dl), None
 

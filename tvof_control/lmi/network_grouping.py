@@ -40,10 +40,17 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sps
 
-from ..errors import LMIError
+from ..errors import LMIError, TVOFWarning
 from .network_blocks import _names, _phi
 
-__all__ = ["GroupMerge", "merge_delay_groups"]
+__all__ = ["GroupMerge", "DelayGroupMergeWarning", "merge_delay_groups"]
+
+
+class DelayGroupMergeWarning(TVOFWarning):
+    """``merge_groups="auto"`` merged the delay groups: the exact grouping's estimate
+    exceeded ``max_memory`` or ``max_seconds``; the message says which and the merge
+    used (also recorded as ``certificate.grouping`` and
+    ``certificate.details["grouping_choice"]``)."""
 
 _LK = ("S", "R", "Q", "X")
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import numbers
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -25,10 +26,37 @@ from .observer import _OBJECTIVES
 __all__ = ["LMIOptions"]
 
 #: options that only the network LMI (directed / per-link delay problems) has
-NETWORK_ONLY = ("structure",)
+NETWORK_ONLY = ("structure", "merge_groups", "max_seconds")
 
 # options whose None is no value of observer_gain (None there would be refused)
 _NOT_NONE = ("method", "objective", "alpha", "gain_bound", "eps_grid", "tol")
+
+
+def _merge_groups(v: Any) -> Any:
+    """The network LMI's ``merge_groups``: "auto", an integer >= 1 or a partition (a
+    sequence of sequences of 0-based delay-group indices; checked against the problem's
+    groups when the LMI is built)."""
+    if isinstance(v, str):
+        if v != "auto":
+            raise LMIOptionError(f"merge_groups = {v!r}: use 'auto', an integer >= 1 or a "
+                                 "partition of the delay groups")
+        return v
+    if isinstance(v, numbers.Integral) and not isinstance(v, bool):
+        if int(v) < 1:
+            raise LMIOptionError(f"merge_groups = {v!r}: the number of merged groups must be "
+                                 ">= 1")
+        return int(v)
+    try:
+        ok = all(isinstance(x, numbers.Integral) and not isinstance(x, bool)
+                 for c in v for x in c)
+    except TypeError:
+        ok = False
+    part = tuple(tuple(int(x) for x in c) for c in v) if ok else ()
+    if not ok:
+        raise LMIOptionError(f"merge_groups = {v!r}: use 'auto', an integer >= 1 or a "
+                             "partition (sequence of sequences of 0-based delay-group "
+                             "indices)")
+    return part
 
 
 def check_structure(structure: Any, name: str) -> str | tuple[str, ...]:
@@ -102,6 +130,14 @@ class LMIOptions:
     structure : str or sequence of str, optional
         Network LMI only: ``"auto"``, one of ``"kron"``, ``"agent"``, ``"full"`` or a
         list of them tried in order (kept as a tuple).
+    merge_groups : "auto", int or partition, optional
+        Network LMI only: the delay grouping certified (``design()`` default ``"auto"``:
+        the exact grouping while its estimate fits, else the sound merge into the most
+        groups that fits; an integer K or an explicit partition of the 0-based group
+        indices; :func:`tvof_control.lmi.network_grouping.merge_delay_groups`).
+    max_seconds : float, optional
+        Network LMI only: time budget of the estimate for ``merge_groups="auto"``
+        (default 300 s), > 0.
 
     Raises
     ------
@@ -152,6 +188,8 @@ class LMIOptions:
     tol: float | None = None
     solver: str | None = None
     structure: str | tuple[str, ...] | None = None
+    merge_groups: Any = None
+    max_seconds: float | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -182,6 +220,11 @@ class LMIOptions:
             set_(self, "solver", check_solver(self.solver))
         if self.structure is not None:
             set_(self, "structure", check_structure(self.structure, "LMIOptions.structure"))
+        if self.merge_groups is not None:
+            set_(self, "merge_groups", _merge_groups(self.merge_groups))
+        if self.max_seconds is not None:
+            set_(self, "max_seconds", check_number(self.max_seconds, "max_seconds",
+                                                   positive=True))
 
     def _check_certify_method(self) -> None:
         cm = self.certify_method

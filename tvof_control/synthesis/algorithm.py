@@ -1028,7 +1028,7 @@ def _assemble(pr, opt, regs, decomp, once, feas, K2s, K3s, Gs, K1m, certificate,
 
 #: lmi_options that the network LMI understands (see network_observer_gain)
 _NETWORK_LMI_OPTIONS = ("method", "gain_bound", "eps_grid", "solver", "structure",
-                        "max_memory")
+                        "max_memory", "merge_groups", "max_seconds")
 _NETWORK_METHODS = ("jensen", "wirtinger")
 
 
@@ -1075,7 +1075,7 @@ def _network_K1_run(nl: Any, pr: TVOFProblem, K1: Any,
         return nl.network_stability(pr.S, K, nd.topologies_groups, nd.sigmas, labels=nd.labels)
 
     if isinstance(K1, str):  # "lmi": LMIInfeasibleError (with the best exact margin) propagates
-        opts = dict(net_opts)
+        opts = {"merge_groups": "auto", **net_opts}  # merged when the exact one is too large
         method = opts.pop("method", "jensen")
         K1m, cert = nl.network_observer_gain(pr.S, *args, method, topology_labels=nd.labels,
                                              **opts)
@@ -1092,8 +1092,12 @@ def _network_K1_run(nl: Any, pr: TVOFProblem, K1: Any,
     if stab.stable:  # else an exact root at constant delays in the box: no sound certificate
         for method in _NETWORK_METHODS:  # the cheaper inequality first
             try:
-                cert = nl.certify_network(pr.S, K1m, *args, method, topology_labels=nd.labels,
-                                          max_memory=net_opts.get("max_memory"))
+                cert = nl.certify_network(
+                    pr.S, K1m, *args, method, topology_labels=nd.labels,
+                    max_memory=net_opts.get("max_memory"),
+                    merge_groups=net_opts.get("merge_groups", "auto"),
+                    **({"max_seconds": net_opts["max_seconds"]} if "max_seconds" in net_opts
+                       else {}))
             except LMISizeError as exc:  # refused before allocating: the exact verdict stands
                 too_large = str(exc)
                 break

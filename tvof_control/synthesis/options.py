@@ -209,7 +209,7 @@ def is_matrix(v: Any) -> bool:
 
 
 #: lmi_options of design() that only the network LMI (directed / per-link delay problems) has
-NETWORK_ONLY_LMI_OPTIONS = ("structure",)
+NETWORK_ONLY_LMI_OPTIONS = ("structure", "merge_groups", "max_seconds")
 
 
 def lmi_option_names() -> tuple[str, ...]:
