@@ -16,12 +16,31 @@ one thread, best of 3) measured in the same run:
    against the issue's target of 30 s;
 4. (not with --quick) the paper's Example 1 (undirected, one group): network LMI versus
    the scalar-lambda vertex LMI of tvof_control.lmi at the paper's K1.
+5. verdicts at realistic size (issue 20), each case in a child process that reports
+   wall time, CPU time (user + system) and peak RSS (``resource.getrusage`` of the
+   child), next to the machine load:
+   5a. the 17-group problem (6 followers, q = 4, 3 directed topologies, a delay per
+       link) given K1, through ``design()`` (target <= 120 s, <= 3 GiB);
+   5b. the same with ``K1="lmi"`` (target <= 300 s, <= 6 GiB);
+   5c. 12 followers on a directed ring with chords, 2 topologies, 6 delay groups at
+       about 20 % of the exact ray margin of a reference gain: ``network_observer_gain``
+       (target certified <= 300 s, <= 6 GiB), the certified K1 checked by the exact
+       network roots at every corner of the delay box and at 16 random points.
+   ``--parts 5 --cases 5a 5b 5c`` selects them; ``--solver`` applies to 5c (side by side:
+   ``--solver CLARABEL`` / ``SCS`` through cvxpy).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -194,6 +213,153 @@ def part4(unit):
                   f"delay margin 0.605)")
 
 
+_ROOT = Path(__file__).resolve().parents[1]
+
+_CHILD_HEAD = textwrap.dedent("""
+    import json, sys, time, warnings
+    sys.path.insert(0, {tests!r})
+    import numpy as np
+    import tvof_control as tv
+    from tvof_control import network_lmi as nl
+    out = {{}}
+    t0, c0 = time.perf_counter(), time.process_time()
+    caught = []
+    def record(w):
+        caught.extend(f"{{x.category.__name__}}: {{x.message}}" for x in w)
+""")
+
+_CASE_17 = textwrap.dedent("""
+    from _network_large import seventeen_group_problem
+    pr, K2, K1 = seventeen_group_problem(0)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        try:
+            d = tv.design(pr, K2=K2, K1={k1})
+            c = d.certificate
+            out.update(verdict="certified" if d.certified else "NOT certified",
+                       theta=d.network_margin.theta,
+                       grouping=None if c is None or c.grouping is None else repr(c.grouping),
+                       worst_margin=None if c is None else c.worst_margin,
+                       K1=np.asarray(d.K1).round(4).tolist())
+        except tv.errors.TVOFError as exc:
+            out.update(verdict=type(exc).__name__, message=str(exc))
+        record(w)
+""")
+
+_CASE_RING = textwrap.dedent("""
+    from tvof_control.spectral import group_delay_margin, group_spectral_abscissa
+    N, q = 12, 4
+    S = np.zeros((4, 4)); S[:2, :2] = [[0, 1], [-1, 0]]; S[2:, 2:] = [[0, 0.5], [-0.5, 0]]
+    K_ref = np.kron(np.eye(2), [[0.6, 0.1], [-0.1, 0.6]])
+    def topology(shift, chords, informed):
+        W = np.zeros((N, N))
+        for i in range(N):
+            W[(i + shift) % N, i] = 1.0                    # ring: i -> i + shift
+        for a, b in chords:
+            W[b, a] = 0.5                                  # chord a -> b
+        WE = np.zeros((N, 1)); WE[list(informed), 0] = 1.0
+        return W, WE
+    tops = [topology(1, [(0, 6), (3, 9), (6, 0), (9, 3)], (0, 6)),
+            topology(-1, [(2, 8), (5, 11), (8, 2), (11, 5)], (3, 9))]
+    # six delay groups: follower links by the sender's index mod 5 (groups 1..5), the
+    # leader links group 0; base bounds, then all scaled to 20 % of the exact ray margin
+    base = np.array([1.0, 1.2, 1.4, 1.6, 1.8, 2.0])
+    Ls = np.zeros((2, 6, N, N))
+    for p, (W, WE) in enumerate(tops):
+        for i in range(N):
+            for j in range(N):
+                if W[i, j]:
+                    g = 1 + j % 5
+                    Ls[p, g, i, i] += W[i, j]; Ls[p, g, i, j] -= W[i, j]
+            Ls[p, 0, i, i] += WE[i].sum()
+    theta = min(group_delay_margin(S, K_ref, Ls[p], base) for p in range(2))
+    sig = 0.2 * theta * base
+    out["reference_theta"] = float(theta); out["sigmas"] = sig.round(5).tolist()
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        try:
+            K1, cert = nl.network_observer_gain(S, Ls, sig, [0.0] * 6, "jensen",
+                                                solver={solver!r}, merge_groups="auto")
+            t1 = time.perf_counter()
+            rng = np.random.default_rng(0)
+            corners = np.array(np.meshgrid(*[[0.0, s] for s in sig])).reshape(6, -1).T
+            pts = np.vstack([corners, rng.uniform(0, 1, (16, 6)) * sig])
+            worst = max(group_spectral_abscissa(S, K1, Ls[p], tau) for p in range(2)
+                        for tau in pts)
+            out.update(verdict="certified" if cert.feasible else "NOT certified",
+                       grouping=None if cert.grouping is None else repr(cert.grouping),
+                       worst_margin=cert.worst_margin, structure=cert.structure,
+                       n_scalars=cert.details["n_scalars"], rows=cert.details["lmi_size"],
+                       exact_points=int(len(pts)), worst_exact_abscissa=float(worst),
+                       exact_check_seconds=time.perf_counter() - t1,
+                       K1=np.asarray(K1).round(4).tolist())
+        except tv.errors.TVOFError as exc:
+            out.update(verdict=type(exc).__name__, message=str(exc))
+        record(w)
+""")
+
+_CHILD_TAIL = textwrap.dedent("""
+    out["wall"] = time.perf_counter() - t0
+    out["cpu"] = time.process_time() - c0
+    out["warnings"] = caught[:6]
+    print("RESULT " + json.dumps(out, default=str))
+""")
+
+
+def child_case(name: str, solver: str | None) -> dict:
+    """Run one case of part 5 in a fresh process; its own figures plus peak RSS."""
+    body = {"5a": _CASE_17.format(k1="K1"), "5b": _CASE_17.format(k1="'lmi'"),
+            "5c": _CASE_RING.format(solver=solver)}[name]
+    code = _CHILD_HEAD.format(tests=str(_ROOT / "tests")) + body + _CHILD_TAIL
+    env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1",
+               PYTHONPATH=str(_ROOT))
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    load = os.getloadavg()
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       cwd=_ROOT, env=env)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    res = {}
+    for line in r.stdout.splitlines():
+        if line.startswith("RESULT "):
+            res = json.loads(line[7:])
+    res.update(process_wall=wall, returncode=r.returncode,
+               process_cpu=(after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
+               peak_rss_mib=after.ru_maxrss / 1024.0, load_before=load[0],
+               load_after=os.getloadavg()[0])
+    if r.returncode:
+        res["stderr"] = r.stderr[-1500:]
+    return res
+
+
+def part5(cases, solver):
+    print("\n## 5. verdicts at realistic size (child processes; peak RSS of each child)")
+    targets = {"5a": (120, 3), "5b": (300, 6), "5c": (300, 6)}
+    titles = {"5a": "17 delay groups, 6 followers, 3 topologies, K1 given (design)",
+              "5b": "17 delay groups, 6 followers, 3 topologies, K1='lmi' (design)",
+              "5c": "12 followers, ring with chords, 2 topologies, 6 groups at 20 % of the "
+                    f"exact ray margin, K1 synthesized (solver {solver or 'ipm'})"}
+    for name in cases:
+        res = child_case(name, solver)
+        sec, gib = targets[name]
+        print(f"{name}. {titles[name]}")
+        print(f"    verdict: {res.get('verdict')}  grouping: {res.get('grouping')}")
+        for k in ("theta", "worst_margin", "reference_theta", "sigmas", "structure",
+                  "n_scalars", "rows", "exact_points", "worst_exact_abscissa",
+                  "exact_check_seconds", "K1", "message"):
+            if k in res:
+                print(f"    {k}: {res[k]}")
+        for wmsg in res.get("warnings", []):
+            print(f"    warning: {wmsg[:400]}")
+        if "stderr" in res:
+            print(f"    child failed (rc {res['returncode']}): {res['stderr']}")
+        print(f"    wall {res['process_wall']:.1f} s (target <= {sec} s), CPU "
+              f"{res['process_cpu']:.1f} s, peak RSS {res['peak_rss_mib']:.0f} MiB "
+              f"(target <= {gib} GiB); load {res['load_before']:.1f} -> "
+              f"{res['load_after']:.1f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="skip part 4")
@@ -201,8 +367,11 @@ def main() -> None:
                     help="solver for part 3: default the in-house interior point ('ipm'), or a "
                          "cvxpy solver (CLARABEL, SCS)")
     ap.add_argument("--sigmas", type=float, nargs=2, default=(0.05, 0.1))
-    ap.add_argument("--parts", type=int, nargs="+", default=(1, 2, 3, 4))
+    ap.add_argument("--parts", type=int, nargs="+", default=(1, 2, 3, 4),
+                    help="parts to run (5: the verdicts of issue 20, minutes each)")
     ap.add_argument("--repeat", type=int, default=2, help="runs of part 3 (best is reported)")
+    ap.add_argument("--cases", nargs="+", default=("5a", "5b", "5c"),
+                    help="cases of part 5 (5a, 5b, 5c)")
     args = ap.parse_args()
     with threadpool_limits(1):
         unit = probe()
@@ -216,6 +385,8 @@ def main() -> None:
             part3(unit, args.solver, list(args.sigmas), [0.1, 0.1], args.repeat)
         if 4 in parts and not args.quick:
             part4(unit)
+    if 5 in set(args.parts):
+        part5(args.cases, args.solver)
 
 
 if __name__ == "__main__":

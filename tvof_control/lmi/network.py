@@ -549,7 +549,7 @@ def resolve_grouping(merge_groups: Any, method: str, shape: tuple[int, ...], q: 
         if gm is not None:
             warnings.warn(f"network {method} {'synthesis' if synthesis else 'analysis'} LMI: "
                           f"{rec['reason']}: {gm!r}. A certificate of the merged LMI "
-                          "certifies the original delays (docs/theory/network.md, section 5)",
+                          "certifies the original delays (docs/theory/network.md, section 6)",
                           DelayGroupMergeWarning, stacklevel=3)
         return gm, rec
     return _grouping(merge_groups, sig, dl), None
@@ -676,7 +676,7 @@ def certify_network(
         partition of the group indices. The merged LMI keeps one delayed state per
         original group, shares the LK matrices within a merged group and uses its
         envelope bounds (largest sigma, largest delta): a certificate of it certifies the
-        original delays (:doc:`/theory/network`, section 5). Fewer unknowns and rows
+        original delays (:doc:`/theory/network`, section 6). Fewer unknowns and rows
         (Jensen :math:`(1 + G + K)Nq`), more conservative. The certificate records it
         (``grouping``; ``details["grouping_choice"]`` says why for "auto").
     max_seconds : float or None, default 300

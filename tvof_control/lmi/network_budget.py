@@ -106,7 +106,7 @@ def network_lmi_estimate(method: str, P: int, N: int, q: int, deltas: Any, struc
     if name == "IPM":
         sparse = P * stacked * _NNZ_PER_ROW * 16.0 * (2 if synthesis else 1)
         est = (sparse + 12.0 * P * r * r * 8.0 + (P + 2) * r * r * 8.0
-               + stacked * r * 8.0 + 3.0 * CHUNK_ENTRIES * 8.0
+               + stacked * r * 8.0 + 3.0 * min(CHUNK_ENTRIES, stacked**2) * 8.0
                + ((m + 1) * r * r * 8.0 if (m + 1) * r * r * 8.0 <= GRAM_BYTES else 0.0))
         per_block = min(float(m) ** 2 * r * r / 5e9 if (m + 1) * r * r * 8.0 <= GRAM_BYTES
                         else float("inf"),

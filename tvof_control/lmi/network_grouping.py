@@ -1,4 +1,4 @@
-r"""Sound merging of delay groups for the network LMI (:doc:`/theory/network`, section 5).
+r"""Sound merging of delay groups for the network LMI (:doc:`/theory/network`, section 6).
 
 A network problem with many delay groups (one per link delay) gives LMI blocks of
 :math:`(1 + 2G)Nq` rows and :math:`O(G q^2)` unknowns. Merging the groups into

@@ -355,7 +355,7 @@ def network_observer_gain(
     merge_groups : None, "auto", int, partition or GroupMerge
         As in :func:`tvof_control.lmi.certify_network`: None the exact grouping, an
         integer K or a partition the sound merge of the delay groups (envelope bounds,
-        shared LK matrices; :doc:`/theory/network` section 5), ``"auto"`` the exact
+        shared LK matrices; :doc:`/theory/network` section 6), ``"auto"`` the exact
         grouping when its estimate fits ``max_memory`` and ``max_seconds``, else the
         merge into the most groups that fits. The synthesis and the certificate use the
         same grouping (``certificate.grouping``).
