@@ -15,6 +15,7 @@ import warnings
 
 import numpy as np
 import pytest
+from test_network_lmi import ROT, hand_built_block, two_group_topologies
 
 from tvof_control.errors import CertificateError, LMIError
 from tvof_control.lmi import certify_network, network_observer_gain
@@ -34,8 +35,6 @@ from tvof_control.lmi.network_ipm import (
     sparse_affine_blocks,
 )
 from tvof_control.spectral import group_spectral_abscissa
-
-from test_network_lmi import ROT, hand_built_block, two_group_topologies
 
 K05 = 0.5 * np.eye(2)
 

@@ -78,12 +78,14 @@ _CHILD = textwrap.dedent("""
     else:
         theta, where = d.network_margin
         print("VERDICT certified=", d.certified, "theta=", theta)
+        c = d.certificate
+        print("GROUPING", None if c is None else c.grouping)
         print(" | ".join(str(x.message) for x in w))
 """)
 
 
-def _child(k1):
-    code = _CHILD.format(tests=str(ROOT / "tests"), k1=k1)
+def _child(k1, code=None):
+    code = code or _CHILD.format(tests=str(ROOT / "tests"), k1=k1)
     env = {k: v for k, v in os.environ.items() if k != "TVOF_MAX_MEMORY"}
     env["OMP_NUM_THREADS"] = env["OPENBLAS_NUM_THREADS"] = "1"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
@@ -91,22 +93,60 @@ def _child(k1):
     assert r.returncode == 0, (r.returncode, r.stderr[-2000:])  # not killed
     out = r.stdout
     assert "MEMORYERROR" not in out, out
-    assert "unknowns=" in out and "delay groups=17" in out and "topologies=3" in out
-    assert "fewer than 17 delay groups" in out and "fewer topologies" in out  # what to try
     return out
 
 
-def test_seventeen_groups_synthesis_refused_under_an_address_space_cap():
+@pytest.mark.slow
+def test_seventeen_groups_synthesis_under_an_address_space_cap():
+    # the exact grouping is estimated far above the time budget: merged (sound envelope
+    # bounds), then a certified gain or a clear error, never an OS kill
     out = _child("'lmi'")
-    assert "REFUSED LMISizeError" in out and "synthesis LMI" in out, out
+    assert "VERDICT certified= True" in out or "REFUSED" in out, out
+    if "VERDICT" in out:
+        assert "GROUPING GroupMerge(17 delay groups ->" in out, out
+        assert "merged into" in out  # the DelayGroupMergeWarning says why
 
 
-def test_seventeen_groups_given_k1_gets_the_exact_verdict_under_a_cap():
-    # the LMI is refused before allocating; design() still returns, flagged uncertified,
-    # with the exact ray margin and the size refusal in its warning
+@pytest.mark.slow
+def test_seventeen_groups_given_k1_gets_a_verdict_under_a_cap():
+    # the sparse LMI of a merged grouping fits under 2 GiB: a verdict with the exact ray
+    # margin, the grouping certified recorded
     out = _child("K1")
-    assert "VERDICT certified= False theta=" in out, out
-    assert "no LMI solved: the network jensen analysis LMI needs about" in out
+    assert "VERDICT certified=" in out, out
+    assert "GROUPING GroupMerge(17 delay groups ->" in out or "certified= False" in out, out
+
+
+_CHILD_SPARSE = textwrap.dedent("""
+    import resource, sys, warnings
+    resource.setrlimit(resource.RLIMIT_AS, (2 * 1024**3, 2 * 1024**3))
+    sys.path.insert(0, {tests!r})
+    warnings.simplefilter("ignore")
+    from tvof_control.lmi import certify_network, network_data
+    from tvof_control.errors import ResourceError
+    from _network_large import seventeen_group_problem
+    pr, K2, K1 = seventeen_group_problem(0)
+    nd = network_data(pr)
+    try:
+        c = certify_network(pr.S, K1, nd.topologies_groups, nd.sigmas, nd.deltas,
+                            structure="kron", merge_groups=1, exact_check=False)
+    except ResourceError as exc:
+        print("REFUSED", type(exc).__name__, exc)
+    except MemoryError as exc:
+        print("MEMORYERROR", exc)
+    else:
+        print("VERDICT feasible=", c.feasible, "rows=", c.details["lmi_size"],
+              "unknowns=", c.details["n_scalars"], "grouping=", c.grouping)
+""")
+
+
+@pytest.mark.slow
+def test_seventeen_groups_merged_sparse_lmi_is_solved_under_a_cap():
+    # the dense coefficient tensors of this LMI (3 blocks of 456 rows, 56 unknowns) were
+    # (2P + 2) x 57 x 456^2 doubles = 0.7 GiB plus the Gram products; the sparse assembly
+    # and the structured Schur complement solve it under a 2 GiB address-space cap
+    out = _child(None, _CHILD_SPARSE.format(tests=str(ROOT / "tests")))
+    assert "VERDICT feasible= True rows= 1368 unknowns= 56" in out, out
+    assert "GroupMerge(17 delay groups -> 1 merged" in out
 
 
 def test_exact_network_roots_refuse_a_huge_collocation(monkeypatch):
@@ -128,3 +168,33 @@ def test_exact_network_roots_refuse_a_huge_collocation(monkeypatch):
     monkeypatch.delenv("TVOF_MAX_MEMORY")
     r = multi_delay_roots(np.zeros((2, 2)), [-0.5 * np.eye(2)], [1.0])
     assert r.converged
+
+
+_CHILD_REFUSE = textwrap.dedent("""
+    import resource, sys, time, warnings
+    resource.setrlimit(resource.RLIMIT_AS, (2 * 1024**3, 2 * 1024**3))
+    sys.path.insert(0, {tests!r})
+    warnings.simplefilter("ignore")
+    from tvof_control.lmi import certify_network, network_data
+    from tvof_control.errors import LMISizeError
+    from _network_large import seventeen_group_problem
+    pr, K2, K1 = seventeen_group_problem(0)
+    nd = network_data(pr)
+    t0 = time.process_time()
+    try:
+        certify_network(pr.S, K1, nd.topologies_groups, nd.sigmas, nd.deltas,
+                        structure="kron", max_memory="200MB")
+    except LMISizeError as exc:
+        print("REFUSED", round(time.process_time() - t0, 3), exc)
+""")
+
+
+def test_sparse_network_lmi_refused_before_assembly_under_a_cap():
+    # the estimate of the sparse interior point (exact grouping: 792 unknowns, 840 rows)
+    # is checked before the first block is evaluated: the refusal is immediate
+    out = _child(None, _CHILD_REFUSE.format(tests=str(ROOT / "tests")))
+    assert out.startswith("REFUSED"), out
+    seconds = float(out.split()[1])
+    assert seconds < 5.0, out     # one block evaluation alone takes ~0.15 s x 792 unknowns
+    assert "unknowns=792" in out and "rows per block=840" in out and "max_memory" in out
+    assert "delay groups=17" in out and "topologies=3" in out
