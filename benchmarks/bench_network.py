@@ -360,6 +360,43 @@ def part5(cases, solver):
               f"{res['load_after']:.1f}")
 
 
+def part6(unit):
+    """Solvers side by side on one analysis LMI (CPU time: the machine is shared)."""
+    from tvof_control.lmi.network import NetworkLMIProblem
+    from tvof_control.lmi.network_blocks import _affine_blocks, _ipm_max_t, _Unknowns
+    from tvof_control.lmi.network_ipm import ipm_max_t_sparse, sparse_affine_blocks
+
+    print("\n## 6. one analysis LMI, solvers side by side: N=6, q=4, 3 directed topologies,"
+          " 2 groups, sigmas (0.05, 0.1), deltas 0.1, K1 of part 3's gain family, kron")
+    Ls = np.array(benchmark_topologies())
+    sig, dl = np.array([0.05, 0.1]), (0.1, 0.1)
+    prob = NetworkLMIProblem("jensen", S4, K4, Ls, sig, dl, ["a", "b", "c"], "kron")
+    unk = _Unknowns(prob.spec)
+    print(f"   {unk.size} unknowns, blocks of {prob.size // 3} rows; load "
+          f"{os.getloadavg()[0]:.1f}")
+
+    def cpu(f):
+        c0, t0 = time.process_time(), time.perf_counter()
+        out = f()
+        return out, time.process_time() - c0, time.perf_counter() - t0
+
+    (x, t, st, it), c, w = cpu(lambda: ipm_max_t_sparse(sparse_affine_blocks(
+        prob._ipm_blocks, unk)))
+    print(f"   ipm, sparse coefficients + structured Schur complement: t={t:.6e} ({st}, {it}"
+          f" it.) CPU {c:.2f} s, wall {w:.2f} s")
+    (x, t, st, it), c, w = cpu(lambda: _ipm_max_t(_affine_blocks(prob._ipm_blocks, unk)))
+    print(f"   ipm, dense (m, r, r) coefficients (before issue 20): t={t:.6e} ({st}, {it} it.)"
+          f" CPU {c:.2f} s, wall {w:.2f} s")
+    for solver in ("CLARABEL", "SCS"):
+        try:
+            out, c, w = cpu(lambda solver=solver: NetworkLMIProblem(
+                "jensen", S4, K4, Ls, sig, dl, ["a", "b", "c"], "kron").solve(solver))
+            print(f"   {solver} through cvxpy: t={out[5]:.6e} ({out[4]}), numpy worst margin "
+                  f"{out[2]:.2e}; CPU {c:.2f} s, wall {w:.2f} s")
+        except Exception as exc:  # report, do not hide
+            print(f"   {solver}: {type(exc).__name__}: {str(exc)[:300]}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="skip part 4")
@@ -385,6 +422,9 @@ def main() -> None:
             part3(unit, args.solver, list(args.sigmas), [0.1, 0.1], args.repeat)
         if 4 in parts and not args.quick:
             part4(unit)
+    if 6 in set(args.parts):
+        with threadpool_limits(1):
+            part6(None)
     if 5 in set(args.parts):
         part5(args.cases, args.solver)
 
