@@ -254,6 +254,9 @@ class NetworkCertificate:
             f"{len(self.topologies)} topologies, delay groups {groups}",
             f"  solver {self.solver} ({self.status}), {self.solve_time:.2f} s",
         ]
+        if self.grouping is not None:
+            lines.append(f"  certified with merged delay groups (envelope bounds, shared LK "
+                         f"matrices): {self.grouping!r}")
         for name, val in self.margin.items():
             kind = "max eig" if name.startswith("LMI") else "min eig"
             lines.append(f"  {name:<28s} {kind} {val: .3e}")

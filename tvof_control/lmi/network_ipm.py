@@ -7,7 +7,7 @@ and coefficient matrices :math:`C_{k,i}` that are extremely sparse: an entry of
 :math:`S, K_1` in a few dozen entries of the :math:`r\times r` block (e.g. 12 to 180
 nonzeros out of :math:`840^2` for the 17-group problem of issue 20, on 12 to 44 rows).
 
-**Assembly.** :func:`sparse_affine_blocks` evaluates the numpy block builder at the
+**Assembly.** ``sparse_affine_blocks`` evaluates the numpy block builder at the
 unit vectors one at a time and keeps only the nonzeros, as one CSR matrix of shape
 ``(m, r*r)`` per block: the coefficients never exist as a dense ``(m, r, r)`` tensor
 (that tensor was 4.2 GiB per topology for the 17-group problem); the transient dense
@@ -30,10 +30,10 @@ supports, summed by owner: :math:`(\sum_i|\rho_{k,i}|)^2` products per block ins
 the :math:`m\,r^2` memory and :math:`m^2r^2` flops of forming every
 :math:`R_k^TC_{k,i}R_k` densely and their Gram matrix (for the 17-group problem
 :math:`6\cdot10^8` instead of :math:`4\cdot10^{11}` per block and iteration). The
-products are formed in row chunks of bounded size (:data:`CHUNK_ENTRIES`), so the
+products are formed in row chunks of bounded size (``CHUNK_ENTRIES``), so the
 memory of one iteration is the sparse coefficients, the stacked rows
 :math:`X_{k,i}[\rho_{k,i}, :]` (:math:`\sum_i|\rho_{k,i}| \times r` doubles) and one
-chunk. Small blocks use the Gram form instead (:class:`_StackedRows`), which is faster
+chunk. Small blocks use the Gram form instead (``_StackedRows``), which is faster
 there.
 """
 
@@ -104,10 +104,10 @@ class _StackedRows:
 
     * ``"gram"``: every :math:`V_i = R^TC_iR` dense (from the sparse rows,
       :math:`2r^2|\rho_i|` flops each) and :math:`H = VV^T` by one symmetric rank-k update;
-      memory :math:`m r^2` doubles (at most :data:`GRAM_BYTES`), flops :math:`m^2r^2`
+      memory :math:`m r^2` doubles (at most ``GRAM_BYTES``), flops :math:`m^2r^2`
       (fast while m is small);
     * ``"pairs"``: the elementwise sum of the module docstring over the stacked rows,
-      :math:`S^2` products, in chunks of :data:`CHUNK_ENTRIES` (bounded memory; the
+      :math:`S^2` products, in chunks of ``CHUNK_ENTRIES`` (bounded memory; the
       large blocks).
     """
 

@@ -286,10 +286,16 @@ def _no_certified_gain(S, Ls, sig, dl, labels, method, gain_bound, solver, syn,
     eps_txt = ", ".join(f"{st}/{e:g}(t={tv:.2e}, {stat})" for st, e, tv, stat, _ in tried)
     exc = LMIInfeasibleError(
         f"no certified network K1: {where}; method={method!r}, sigmas={sig.tolist()}, "
-        f"deltas={list(dl)}, gain_bound={gain_bound:g}; structure/eps tried: {eps_txt}; "
+        f"deltas={list(dl)}, gain_bound={gain_bound:g}; "
+        + ("" if syn is None or syn.grouping is None else
+           f"delay grouping {syn.grouping!r} (merged: more conservative); ")
+        + f"structure/eps tried: {eps_txt}; "
         f"best exact margin of the best candidate K1: theta* = {margin:.4g} along the ray of "
         f"the sigmas (constant delays theta * sigmas are stable for theta < theta*). To try: "
         + _infeasible_hint(method, {st for st, *_ in tried})
+        + ("" if syn is None or syn.grouping is None else
+           "; or less merging: merge_groups=None (exact) or a larger integer, with a larger "
+           "max_seconds / max_memory")
     )
     exc.best_K1 = K1b
     exc.exact_margin = margin
