@@ -37,8 +37,15 @@ def test_estimate_matches_the_tensors_of_the_issue():
     # issue 20: (unknowns, n, n) = (792, 840, 840) for the 17-group problem, kron structure
     b, sec, sizes = network_lmi_estimate("jensen", 3, 6, 4, [0.0] * 17, "kron")
     assert (sizes["unknowns"], sizes["rows per block"]) == (792, 840)
-    # (2P + 2) tensors of (m + 1) r^2 doubles
-    assert b == pytest.approx(8 * 793 * 840**2 * 8)
+    # cvxpy's CVXOPT holds dense coefficient tensors: (2P + 2) of (m + 1) r^2 doubles
+    bd, _, _ = network_lmi_estimate("jensen", 3, 6, 4, [0.0] * 17, "kron", solver="CVXOPT")
+    assert bd == pytest.approx(8 * 793 * 840**2 * 8)
+    # the in-house interior point holds sparse coefficients and (13 P + 2) dense blocks,
+    # the stacked row supports (792 x 0.6 x 24 x 2 rows of 840) and one chunk: < 1 GiB
+    r = 840
+    stacked = 792 * 0.6 * 24 * 2
+    assert b > (13 * 3 + 2) * r * r * 8 + stacked * r * 8
+    assert b < 2**30 < bd / 30
     # Clarabel holds the dense cone scaling: far larger
     bc, _, _ = network_lmi_estimate("jensen", 3, 6, 4, [0.0] * 17, "kron", solver="CLARABEL")
     assert bc > 3 * (840 * 841 / 2) ** 2 * 8
