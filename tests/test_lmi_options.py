@@ -11,7 +11,7 @@ import pytest
 
 import tvof_control as tv
 from tvof_control import lmi
-from tvof_control.errors import LMIError, LMIInfeasibleError, TVOFError
+from tvof_control.errors import LMIError, LMIInfeasibleError, LMIOptionError, TVOFError
 
 A_B = np.array([[-2.0, 0.0], [0.0, -0.9]])
 AD_B = np.array([[-1.0, 0.0], [-1.0, -1.0]])
@@ -138,11 +138,11 @@ def test_solver_that_prints_is_silenced(capfd, monkeypatch):
 # ------------------------------------------------ LMIOptions: design()'s typed lmi_options
 
 
-def test_lmi_options_fields_are_the_options_of_observer_gain_then_structure():
+def test_lmi_options_fields_are_the_options_of_observer_gain_then_network_ones():
     import inspect
 
     params = list(inspect.signature(lmi.observer_gain).parameters)[4:]
-    assert lmi.LMIOptions.names() == (*params, "structure")
+    assert lmi.LMIOptions.names() == (*params, "structure", "merge_groups", "max_seconds")
     assert tv.LMIOptions is lmi.LMIOptions
 
 
@@ -206,3 +206,14 @@ def test_design_takes_lmi_options_as_the_dict_gives_the_same_gain():
     # a bad value is refused before any step of Algorithm 1, even where it would be ignored
     with pytest.raises(lmi.LMIOptionError, match=r"^tol must be > 0"):
         sc.design(K1=0.5 * np.eye(3), lmi_options={"tol": 0.0})
+
+
+def test_lmi_options_merge_groups_and_max_seconds_are_checked():
+    o = tv.LMIOptions(merge_groups=[[0, 1], [2]], max_seconds=np.int64(30))
+    assert o.merge_groups == ((0, 1), (2,)) and o.max_seconds == 30.0
+    assert tv.LMIOptions(merge_groups="auto").merge_groups == "auto"
+    for bad in ("some", 0, -2, 1.5, [[0, "a"]], True):
+        with pytest.raises(LMIOptionError, match="merge_groups"):
+            tv.LMIOptions(merge_groups=bad)
+    with pytest.raises(LMIOptionError, match="max_seconds"):
+        tv.LMIOptions(max_seconds=0)
