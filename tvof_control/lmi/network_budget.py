@@ -83,8 +83,11 @@ def network_lmi_estimate(method: str, P: int, N: int, q: int, deltas: Any, struc
     --------
     >>> from tvof_control.lmi.network_budget import network_lmi_estimate
     >>> b, s, sizes = network_lmi_estimate("jensen", 3, 6, 4, [0.0] * 17, "kron")
-    >>> sizes["unknowns"], sizes["rows per block"], round(b / 2**30)
-    (792, 840, 33)
+    >>> sizes["unknowns"], sizes["rows per block"], round(b / 2**20)     # MiB, sparse
+    (792, 840, 463)
+    >>> b, s, sizes = network_lmi_estimate("jensen", 3, 6, 4, [0.0] * 3, "kron", n_links=17)
+    >>> sizes["unknowns"], sizes["rows per block"], sizes["merged groups"]
+    (148, 504, 3)
     """
     K = len(deltas)
     L = K if n_links is None else int(n_links)
@@ -138,7 +141,7 @@ def check_network_lmi_size(method: str, P: int, N: int, q: int, deltas: Any, str
     Examples
     --------
     >>> from tvof_control.lmi.network_budget import check_network_lmi_size
-    >>> check_network_lmi_size("jensen", 3, 6, 4, [0.0] * 17, "kron", max_memory="4GiB")
+    >>> check_network_lmi_size("jensen", 3, 6, 4, [0.0] * 17, "kron", max_memory="200MB")
     Traceback (most recent call last):
     ...
     tvof_control.errors.LMISizeError: the network jensen analysis LMI needs about ...
