@@ -410,6 +410,7 @@ def main() -> None:
     ap.add_argument("--cases", nargs="+", default=("5a", "5b", "5c"),
                     help="cases of part 5 (5a, 5b, 5c)")
     args = ap.parse_args()
+    sys.stdout.reconfigure(line_buffering=True)  # figures survive a stopped run
     with threadpool_limits(1):
         unit = probe()
         print(f"machine-speed probe: 1000 x 1000 matmul, one thread: {unit * 1e3:.1f} ms\n")
