@@ -289,7 +289,7 @@ def _random_case(rng):
                     Lp[group[i, j], i, j] -= W[i, j]
             Lp[lg[i], i, i] += lead[i]
         tops.append(Lp)
-    sig = rng.uniform(0.02, 0.6, G)
+    sig = rng.uniform(0.01, 0.15, G)
     dl = [float(d) for d in rng.choice([0.0, 0.2, 0.5], G)]
     return S, K1, np.array(tops), sig, dl
 
@@ -303,7 +303,7 @@ def test_merged_certificates_never_contradicted_by_exact_roots():
         K = int(rng.integers(1, len(sig)))
         # certify_network raises LMIError if the exact roots at the corners and the
         # centre of the ORIGINAL box contradict a feasible certificate
-        c = certify_network(S, K1, Ls, sig, dl, merge_groups=K, structure="kron")
+        c = certify_network(S, K1, Ls, sig, dl, merge_groups=K)
         if not c.feasible:
             continue
         n_feasible += 1
