@@ -211,6 +211,8 @@ class _Blocks:
 
     def quad(self, u: dict, M: Any, v: dict, he: bool = False) -> None:
         symbolic = isinstance(M, cp.Expression)
+        if not symbolic and isinstance(M, np.ndarray) and not M.any():
+            return  # a zero term (the sparse assembly evaluates the blocks at unit vectors)
         for a, ca in u.items():
             for b, cb in v.items():
                 if symbolic:  # sparse constants keep cvxpy's coefficient maps small
@@ -223,10 +225,22 @@ class _Blocks:
 
     def matrix(self) -> Any:
         zero = np.zeros((self.n, self.n))
-        rows = [[self.blocks.get((a, b), zero) for b in self.names] for a in self.names]
         if any(isinstance(M, cp.Expression) for M in self.blocks.values()):
+            rows = [[self.blocks.get((a, b), zero) for b in self.names] for a in self.names]
             return sym(cp.bmat(rows))
-        return sym(np.block(rows))
+        # numpy: place the nonzero blocks (np.block of mostly zero blocks was 90 % of the
+        # build time of a 35 x 35-block LMI)
+        # and symmetrize block by block: 0.5 (M + M^T), the same sums as sym() of the
+        # whole matrix without its full-size transpose
+        n, pos = self.n, {a: i for i, a in enumerate(self.names)}
+        out = np.zeros((len(self.names) * n,) * 2)
+        keys = set(self.blocks) | {(b, a) for a, b in self.blocks}
+        for a, b in keys:
+            M, Mt = self.blocks.get((a, b)), self.blocks.get((b, a))
+            M = zero if M is None else M
+            Mt = zero if Mt is None else Mt
+            out[pos[a] * n:(pos[a] + 1) * n, pos[b] * n:(pos[b] + 1) * n] = 0.5 * (M + Mt.T)
+        return out
 
 
 def _names(method: str, G: int, descriptor: bool) -> list[str]:

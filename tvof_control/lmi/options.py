@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import numbers
 import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -28,7 +29,7 @@ from .observer import _OBJECTIVES
 __all__ = ["LMIOptions"]
 
 #: options that only the network LMI (directed / per-link delay problems) has
-NETWORK_ONLY = ("structure",)
+NETWORK_ONLY = ("structure", "merge_groups")
 
 #: options of the synthesis as a whole (a time limit and progress reports, see
 #: :func:`tvof_control.lmi.time_limit`), not keywords of one LMI function
@@ -36,6 +37,33 @@ RUN_OPTIONS = ("max_seconds", "progress")
 
 # options whose None is no value of observer_gain (None there would be refused)
 _NOT_NONE = ("method", "objective", "alpha", "gain_bound", "eps_grid", "tol", "switching")
+
+
+def _merge_groups(v: Any) -> Any:
+    """The network LMI's ``merge_groups``: "auto", an integer >= 1 or a partition (a
+    sequence of sequences of 0-based delay-group indices; checked against the problem's
+    groups when the LMI is built)."""
+    if isinstance(v, str):
+        if v != "auto":
+            raise LMIOptionError(f"merge_groups = {v!r}: use 'auto', an integer >= 1 or a "
+                                 "partition of the delay groups")
+        return v
+    if isinstance(v, numbers.Integral) and not isinstance(v, bool):
+        if int(v) < 1:
+            raise LMIOptionError(f"merge_groups = {v!r}: the number of merged groups must be "
+                                 ">= 1")
+        return int(v)
+    try:
+        ok = all(isinstance(x, numbers.Integral) and not isinstance(x, bool)
+                 for c in v for x in c)
+    except TypeError:
+        ok = False
+    part = tuple(tuple(int(x) for x in c) for c in v) if ok else ()
+    if not ok:
+        raise LMIOptionError(f"merge_groups = {v!r}: use 'auto', an integer >= 1 or a "
+                             "partition (sequence of sequences of 0-based delay-group "
+                             "indices)")
+    return part
 
 
 def check_structure(structure: Any, name: str) -> str | tuple[str, ...]:
@@ -119,11 +147,18 @@ class LMIOptions:
     structure : str or sequence of str, optional
         Network LMI only: ``"auto"``, one of ``"kron"``, ``"agent"``, ``"full"`` or a
         list of them tried in order (kept as a tuple).
+    merge_groups : "auto", int or partition, optional
+        Network LMI only: the delay grouping certified (``design()`` default ``"auto"``:
+        the exact grouping while its estimate fits, else the sound merge into the most
+        groups that fits; an integer K or an explicit partition of the 0-based group
+        indices; :func:`tvof_control.lmi.network_grouping.merge_delay_groups`).
     max_seconds : float, optional
         Wall-clock limit of the synthesis in ``design()`` (finite, > 0; default: no
         limit): every solve and search runs within
         :func:`tvof_control.lmi.time_limit`, and past the limit
-        :class:`~tvof_control.errors.LMITimeLimitError` says what was running.
+        :class:`~tvof_control.errors.LMITimeLimitError` says what was running. On a
+        network problem it is also the time budget of the estimate that
+        ``merge_groups="auto"`` fits the grouping to (default 300 s there).
     progress : callable, optional
         Called with a :class:`tvof_control.lmi.SolveProgress` before each attempt of the
         synthesis (each eps and structure, each bisection step); the same reports go to
@@ -182,6 +217,7 @@ class LMIOptions:
     dwell: float | None = None
     pieces: int | None = None
     structure: str | tuple[str, ...] | None = None
+    merge_groups: Any = None
     max_seconds: float | None = None
     progress: Callable[[SolveProgress], Any] | None = None
 
@@ -234,6 +270,8 @@ class LMIOptions:
         if self.pieces is not None and (isinstance(self.pieces, bool) or not isinstance(
                 self.pieces, int) or not 1 <= self.pieces <= 16):
             raise LMIOptionError(f"pieces must be an integer in 1 ... 16, got {self.pieces!r}")
+        if self.merge_groups is not None:
+            set_(self, "merge_groups", _merge_groups(self.merge_groups))
 
     def _check_certify_method(self) -> None:
         cm = self.certify_method

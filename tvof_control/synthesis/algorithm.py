@@ -993,8 +993,9 @@ def _assemble(pr, opt, regs, decomp, once, feas, K2s, K3s, Gs, K1m, certificate,
 
 #: lmi_options that the network LMI understands (see network_observer_gain)
 _NETWORK_LMI_OPTIONS = ("method", "gain_bound", "eps_grid", "solver", "structure",
-                        "max_memory", "max_seconds", "progress")
-#: lmi_options of the whole step 4 (utils.time_limit), not keywords of an LMI function
+                        "max_memory", "merge_groups", "max_seconds", "progress")
+#: lmi_options of the whole step 4 (utils.time_limit), not keywords of an LMI function;
+#: max_seconds also goes to the network LMI (the time budget of merge_groups="auto")
 _RUN_OPTIONS = ("max_seconds", "progress")
 _NETWORK_METHODS = ("jensen", "wirtinger")
 
@@ -1020,7 +1021,7 @@ def _network_lmi_options(opt: _options.Options) -> dict[str, Any]:
             "Laplacian eigenvalues, which does not hold there; see docs/theory/generalized)")
     if "structure" in out:
         out["structure"] = check_network_structure(out["structure"])
-    return {k: v for k, v in out.items() if k not in _RUN_OPTIONS}
+    return {k: v for k, v in out.items() if k != "progress"}
 
 
 def _network_K1(pr: TVOFProblem, K1: Any, net_opts: dict[str, Any]) -> tuple[Any, Any, Any]:
@@ -1041,7 +1042,7 @@ def _network_K1_run(nl: Any, pr: TVOFProblem, K1: Any,
         return nl.network_stability(pr.S, K, nd.topologies_groups, nd.sigmas, labels=nd.labels)
 
     if isinstance(K1, str):  # "lmi": LMIInfeasibleError (with the best exact margin) propagates
-        opts = dict(net_opts)
+        opts = {"merge_groups": "auto", **net_opts}  # merged when the exact one is too large
         method = opts.pop("method", "jensen")
         K1m, cert = nl.network_observer_gain(pr.S, *args, method, topology_labels=nd.labels,
                                              **opts)
@@ -1058,8 +1059,12 @@ def _network_K1_run(nl: Any, pr: TVOFProblem, K1: Any,
     if stab.stable:  # else an exact root at constant delays in the box: no sound certificate
         for method in _NETWORK_METHODS:  # the cheaper inequality first
             try:
-                cert = nl.certify_network(pr.S, K1m, *args, method, topology_labels=nd.labels,
-                                          max_memory=net_opts.get("max_memory"))
+                cert = nl.certify_network(
+                    pr.S, K1m, *args, method, topology_labels=nd.labels,
+                    max_memory=net_opts.get("max_memory"),
+                    merge_groups=net_opts.get("merge_groups", "auto"),
+                    **({"max_seconds": net_opts["max_seconds"]} if "max_seconds" in net_opts
+                       else {}))
             except LMISizeError as exc:  # refused before allocating: the exact verdict stands
                 too_large = str(exc)
                 break
