@@ -730,17 +730,14 @@ def design(problem: TVOFProblem, K2: str | Sequence[Any] | np.ndarray = "place",
         condition (21) is checked; default [0, T] with T the last switching
         time plus the dwell time (at least 10 s).
     lmi_options : LMIOptions or dict, optional
-        A :class:`tvof_control.lmi.LMIOptions` or a dict of its fields (the keyword options
-        of :func:`tvof_control.lmi.observer_gain`; unknown keys refused, values checked
-        before any work), used with ``K1="lmi"``. On a directed / per-link delay
-        problem only ``method`` (``"jensen"``, default, or ``"wirtinger"``),
-        ``gain_bound``, ``eps_grid``, ``solver`` and ``structure`` apply (the options
-        of :func:`tvof_control.network_lmi.network_observer_gain`); ``structure`` is
-        that of the synthesis LMI's Lyapunov-Krasovskii matrices: ``"auto"``
-        (default: ``"kron"``, then the more general ``"agent"`` and ``"full"`` while
-        they are cheap), one of ``"kron"`` (``I_N kron M_0``, the paper's
-        functional), ``"agent"`` (block diagonal), ``"full"``, or a list of them
-        tried in order.
+        A :class:`tvof_control.lmi.LMIOptions` or a dict of its fields (checked before
+        any work), used with ``K1="lmi"``: the options of
+        :func:`tvof_control.lmi.observer_gain`, or on a directed / per-link delay
+        problem those of :func:`tvof_control.network_lmi.network_observer_gain`
+        (``method`` ``"jensen"`` or ``"wirtinger"``, ``gain_bound``, ``eps_grid``,
+        ``solver``, ``structure`` of the Lyapunov-Krasovskii matrices, ``merge_groups``),
+        and ``max_seconds`` / ``progress`` for the whole step (a time limit and progress
+        reports, :func:`tvof_control.lmi.time_limit`).
     G : None, "place", "lqe", array_like (n_i, p), or list of these, optional
         Output feedback: follower i measures only ``y_i = C_i x_i`` and runs
         the local observer ``xhat_i' = A_i xhat_i + B_i u_i + G_i (y_i - C_i
