@@ -10,6 +10,7 @@ import pytest
 
 from tvof_control.analysis.bracket import delay_bracket_system
 from tvof_control.errors import (
+    CertificateError,
     DelayError,
     GainError,
     LMIOptionError,
@@ -17,9 +18,9 @@ from tvof_control.errors import (
     TopologyError,
     TVOFError,
 )
-from tvof_control.lmi import max_certified_delay, max_certified_delay_system
+from tvof_control.lmi import NetworkCertificate, max_certified_delay, max_certified_delay_system
 from tvof_control.lmi.estimates import search_estimate
-from tvof_control.lmi.network import certify_network, network_stability
+from tvof_control.lmi.network import certify_network, exact_box_check, network_stability
 from tvof_control.lmi.network_synthesis import network_observer_gain
 from tvof_control.model.topology import Topology
 from tvof_control.spectral import (
@@ -310,3 +311,60 @@ def test_exact_spectra_refuse_strings_complex_values_and_non_flags(call, error, 
     K1 are real), and structure= took any truthy value."""
     with pytest.raises(error, match=match):
         call()
+
+
+# --------------------------------------------------------------------------- box checks
+@pytest.mark.parametrize(("kwargs", "match"), [
+    ({"labels": ["a", "a"]}, "topology labels must be distinct, got 'a'"),
+    ({"labels": ["a"]}, "must hold 2 names, got 1"),
+    ({"points": [[5.0]]}, r"points\[0\]\[0\] = 5 is outside the box.*\[0, 0.2\]"),
+    ({"points": [[-0.1]]}, "outside the box"),
+    ({"points": [["0.1"]]}, "points must hold real delays"),
+    ({"points": [[True]]}, "points must hold real delays"),
+    ({"points": [[1j]]}, "points must hold real delays"),
+    ({"points": [0.1]}, r"points must have shape \(k, 1\)"),
+    ({"points": np.zeros((0, 1))}, r"points must have shape \(k, 1\) with k >= 1"),
+    ({"points": np.zeros((10**5, 1))}, "at most 4096 are checked"),
+])
+def test_the_exact_box_check_refuses_what_would_mislabel_or_leave_the_box(kwargs, match):
+    """Duplicate labels merged two topologies' results; points outside the box were
+    reported as the box's; strings, booleans and 1-D points were read as delays."""
+    with pytest.raises(ShapeError, match=match):
+        exact_box_check(_S, 0.5 * np.eye(2), [[_LA], [_LB]], [0.2], **kwargs)
+
+
+@pytest.mark.parametrize("L", [np.ones((2, 2)), -_LA])
+def test_a_matrix_that_is_no_laplacian_part_is_refused_by_name(L):
+    with pytest.raises(ShapeError, match=r"topology 0, group 0: L is not a Laplacian part"):
+        exact_box_check(_S, 0.5 * np.eye(2), [[L]], [0.2])
+    with pytest.raises(ShapeError, match="is not a Laplacian part"):
+        certify_network(_S, 0.5 * np.eye(2), [[L]], [0.2], [0.1])
+
+
+def test_certifying_no_delay_at_all_is_refused_by_name():
+    with pytest.raises(DelayError, match="every delay bound is 0"):
+        certify_network(_S, 0.5 * np.eye(2), [[_LA]], [0.0], [0.0])
+    with pytest.raises(DelayError, match="every delay bound is 0"):
+        network_observer_gain(_S, [[_LA]], [0.0], [0.0])
+
+
+@pytest.mark.parametrize(("key", "change", "match"), [
+    ("matrix/P", lambda a: a + 1j, "member .matrix/P. is complex"),
+    ("matrix/R0", lambda a: a * np.nan, "matrix/R0 has non-finite entries"),
+    ("matrix/S0", lambda a: a.ravel(), "matrix/S0 must be a square matrix"),
+    ("system/K1", lambda a: a + 1j, "member .system/K1. is complex"),
+    ("system/groups", lambda a: a[0], "system/groups must be 4 dimensions"),
+    ("exact_points", lambda a: a * np.inf, "exact_points has non-finite entries"),
+])
+def test_a_tampered_network_certificate_file_is_refused_not_cast(tmp_path, key, change, match):
+    """A complex P was cast to its real part and verified OK; NaN matrices raised raw
+    LinAlgErrors."""
+    c = certify_network(_S, 0.5 * np.eye(2), [[_LA], [_LB]], [0.2], [0.1])
+    path = c.save(tmp_path / "c")
+    assert NetworkCertificate.load(path).verify().ok
+    z = dict(np.load(path))
+    z[key] = change(z[key])
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, **z)
+    with pytest.raises(CertificateError, match=match):
+        NetworkCertificate.load(bad)

@@ -69,7 +69,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..errors import LMIError, LMISizeError, ShapeError
+from ..errors import DelayError, LMIError, LMISizeError, ShapeError
 from ..spectral import UnstableAtZeroDelayError, group_delay_margin, group_spectral_abscissa
 from ..spectral.limits import check_delays
 from .blocks import RTOL
@@ -461,6 +461,31 @@ def _box_points(sigmas: np.ndarray) -> np.ndarray:
     return pts
 
 
+#: Most delay vectors one exact box check evaluates (each is one collocation solve).
+MAX_BOX_POINTS = 4096
+
+
+def _check_box_points(points: Any, sig: np.ndarray) -> np.ndarray:
+    """Given delay vectors: real, (k, G) with 1 <= k <= MAX_BOX_POINTS, inside the box."""
+    a = np.asarray(points)
+    if np.iscomplexobj(a) or a.dtype == bool or not np.issubdtype(a.dtype, np.number):
+        raise ShapeError(f"points must hold real delays (seconds), got dtype {a.dtype}")
+    a = a.astype(float)
+    G = sig.size
+    if a.ndim != 2 or a.shape[1] != G or a.shape[0] == 0:
+        raise ShapeError(f"points must have shape (k, {G}) with k >= 1 (one delay vector per "
+                         f"row), got {a.shape}")
+    if a.shape[0] > MAX_BOX_POINTS:
+        raise ShapeError(f"points has {a.shape[0]} delay vectors; at most {MAX_BOX_POINTS} "
+                         "are checked (each is one exact root computation)")
+    bad = ~np.isfinite(a) | (a < 0) | (a > sig * (1 + 1e-12))
+    if bad.any():
+        k, g = np.argwhere(bad)[0]
+        raise ShapeError(f"points[{k}][{g}] = {a[k, g]:g} is outside the box: delay group {g} "
+                         f"takes delays in [0, {sig[g]:g}]")
+    return a
+
+
 @_one_blas_thread
 def exact_box_check(
     S: Any,
@@ -512,10 +537,8 @@ def exact_box_check(
     sig = check_delays(sigmas, "sigmas")  # real numbers: strings and complex refused
     if sig.size != G:
         raise ShapeError(f"sigmas must hold one bound per delay group ({G}), got {sig.size}")
-    pts = _box_points(sig) if points is None else np.atleast_2d(np.asarray(points, dtype=float))
-    if pts.shape[1] != G:
-        raise ShapeError(f"points must have shape (k, {G}), got {pts.shape}")
-    labels = list(labels) if labels is not None else [f"topology {p}" for p in range(len(Ls))]
+    pts = _box_points(sig) if points is None else _check_box_points(points, sig)
+    labels = _labels(labels, len(Ls))
     out = {}
     for label, groups in zip(labels, Ls, strict=True):
         out[label] = max(group_spectral_abscissa(S, K1, groups, tau) for tau in pts)
@@ -567,6 +590,9 @@ def _labels(labels, P_):
         raise ShapeError(f"topology labels must be a sequence of {P_} strings (one name per "
                          f"topology), got {labels!r:.60}")
     labels = list(labels)
+    twice = sorted({x for x in labels if labels.count(x) > 1})
+    if twice:   # results are keyed by label: one topology's would overwrite another's
+        raise ShapeError(f"topology labels must be distinct, got {twice[0]!r} more than once")
     if len(labels) != P_:
         raise ShapeError(f"topology_labels must hold {P_} names, got {len(labels)}")
     return labels
@@ -724,6 +750,10 @@ def certify_network(
     K1 = check_square(K1, "K1", S.shape[0])
     Ls = _check_topologies(topologies_groups)
     sig, dl = _check_groups_delays(sigmas, deltas, Ls.shape[1])
+    if not np.any(sig > 0):
+        raise DelayError("every delay bound is 0: there is no delay to certify (the delay-free "
+                         "error is stable iff its exact roots are, see network_stability); give "
+                         "a positive bound for at least one delay group")
     labels = _labels(topology_labels, Ls.shape[0])
     tried: list[tuple[str, float, float]] = []
     act = _active_groups(sig)

@@ -138,6 +138,13 @@ def _check_topologies(topologies_groups: Any, n_groups: int | None = None) -> np
             N = L.shape[0] if N is None else N
             if L.shape != (N, N):
                 raise ShapeError(f"topology {p}, group {l}: L must be {N} x {N}, got {L.shape}")
+            off = L - np.diag(np.diag(L))
+            if np.any(off > 0) or np.any(np.diag(L) < 0):
+                i, j = np.argwhere((off > 0) | np.diag(np.diag(L) < 0))[0]
+                raise ShapeError(
+                    f"topology {p}, group {l}: L is not a Laplacian part: entry ({i}, {j}) = "
+                    f"{L[i, j]:g} (off-diagonal entries are minus link weights, <= 0; "
+                    "diagonal entries are in-weights, >= 0)")
             mats.append(L)
         out.append(mats)
     return np.array(out, dtype=float)

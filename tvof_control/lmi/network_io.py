@@ -23,7 +23,13 @@ import numpy as np
 
 from ..errors import CertificateError
 from ..utils.jsonio import to_json
-from .certificate import Verification, _npz_path, verification_of, write_certificate_archive
+from .certificate import (
+    Verification,
+    _npz_path,
+    finite_square,
+    verification_of,
+    write_certificate_archive,
+)
 from .certificate_checks import read_certificate_archive
 from .network_blocks import _active_groups, _phi, _positivity
 from .network_grouping import GroupMerge, merged_phi
@@ -96,8 +102,15 @@ def verify_network(cert: Any, S: Any = None, K1: Any = None,
         raise CertificateError("this network certificate holds no S, K1 or group Laplacians; "
                                "give them: verify_certificate(cert, S, K1, "
                                "topologies_groups=...)")
-    S, K1, Ls = (np.asarray(x, dtype=float) for x in (S, K1, Ls))
     q = cert.q
+    S = finite_square(S, "S", q)
+    K1 = finite_square(K1, "K1", q)
+    Ls = np.asarray(Ls)
+    if np.iscomplexobj(Ls) or not np.issubdtype(Ls.dtype, np.number):
+        raise CertificateError("topologies_groups must hold real numbers")
+    Ls = Ls.astype(float)
+    if not np.all(np.isfinite(Ls)):
+        raise CertificateError("topologies_groups has non-finite entries")
     if S.shape != (q, q) or K1.shape != (q, q):
         raise CertificateError(f"S and K1 must be {q} x {q} for this certificate, got "
                                f"{S.shape} and {K1.shape}")
@@ -106,14 +119,15 @@ def verify_network(cert: Any, S: Any = None, K1: Any = None,
         raise CertificateError(
             f"topologies_groups must have shape ({len(cert.topologies)}, {len(cert.sigmas)}, "
             f"{cert.n_followers}, {cert.n_followers}), got {Ls.shape}")
-    mats = {k: np.asarray(v, dtype=float) for k, v in cert.matrices.items()}
+    mats = {k: finite_square(v, f"the certificate's matrix {k}")
+            for k, v in cert.matrices.items()}
     if "P" not in mats:
         raise CertificateError("network certificate lacks the LK matrix P")
     try:
         blocks = network_blocks_numpy(cert.method, S, K1, Ls, np.asarray(cert.sigmas, float),
                                       cert.deltas, list(cert.topologies), mats,
                                       getattr(cert, "grouping", None))
-    except (KeyError, ValueError) as exc:
+    except (KeyError, ValueError, np.linalg.LinAlgError) as exc:
         raise CertificateError(f"network certificate matrices do not fit its LMI: {exc}") from exc
     return verification_of(blocks, mats, f"network {cert.method} LMI ({len(cert.topologies)} "
                                          f"topologies, {len(cert.sigmas)} delay groups)")
@@ -150,6 +164,25 @@ def save_network_certificate(cert: Any, path: str | os.PathLike) -> Path:
     return write_certificate_archive(path, arrays, network_metadata(cert))
 
 
+def _real_member(data: Any, key: str, p: Path, *, ndim: int, square: bool = False
+                 ) -> np.ndarray:
+    """A stored array as a finite real float array of ``ndim`` dimensions (complex values
+    are refused, not cast: a cast would verify another certificate than the file's)."""
+    a = np.asarray(data[key])
+    if np.iscomplexobj(a):
+        raise CertificateError(f"{p}: {key} holds complex values; a certificate's arrays are "
+                               "real (the file is damaged or was altered)")
+    if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+        raise CertificateError(f"{p}: {key} has dtype {a.dtype}, not real numbers")
+    a = a.astype(float)
+    if a.ndim != ndim or (square and a.shape[-1] != a.shape[-2]):
+        want = "a square matrix" if square and ndim == 2 else f"{ndim} dimensions"
+        raise CertificateError(f"{p}: {key} must be {want}, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise CertificateError(f"{p}: {key} has non-finite entries (NaN or inf)")
+    return a
+
+
 def load_network_certificate(cls: type, path: str | os.PathLike) -> Any:
     """Read a file written by :func:`save_network_certificate` into ``cls``."""
     p = Path(path)
@@ -166,8 +199,15 @@ def load_network_certificate(cls: type, path: str | os.PathLike) -> Any:
     if meta.get("version") != _FORMAT_VERSION:
         raise CertificateError(f"{p}: unsupported version {meta.get('version')!r}")
     try:
-        mats = {k: data[f"matrix/{k}"].astype(float) for k in meta["matrices"]}
-        sysd = {k: data[f"system/{k}"].astype(float) for k in meta["system"]}
+        mats = {k: _real_member(data, f"matrix/{k}", p, ndim=2, square=True)
+                for k in meta["matrices"]}
+        sysd = {k: _real_member(data, f"system/{k}", p, ndim=4 if k == "groups" else 2,
+                                square=k != "groups") for k in meta["system"]}
+        points = (_real_member(data, "exact_points", p, ndim=2) if "exact_points" in data
+                  else np.zeros((0, len(meta["sigmas"]))))
+        if points.shape[1:] != (len(meta["sigmas"]),):
+            raise CertificateError(f"{p}: exact_points must have one column per delay group "
+                                   f"({len(meta['sigmas'])}), got shape {points.shape}")
         return cls(
             feasible=bool(meta["feasible"]), method=str(meta["method"]),
             solver=str(meta["solver"]), matrices=mats,
@@ -177,7 +217,7 @@ def load_network_certificate(cls: type, path: str | os.PathLike) -> Any:
             deltas=tuple(None if d is None else float(d) for d in meta["deltas"]),
             n_followers=int(meta["n_followers"]), q=int(meta["q"]),
             exact_abscissa={k: float(v) for k, v in meta["exact_abscissa"].items()},
-            exact_points=data.get("exact_points", np.zeros((0, len(meta["sigmas"])))),
+            exact_points=points,
             solve_time=float(meta["solve_time"]), status=str(meta["status"]),
             details=dict(meta["details"]), structure=str(meta["structure"]),
             S=sysd.get("S"), K1=sysd.get("K1"), groups=sysd.get("groups"),
