@@ -350,11 +350,11 @@ def test_certifying_no_delay_at_all_is_refused_by_name():
 
 @pytest.mark.parametrize(("key", "change", "match"), [
     ("matrix/P", lambda a: a + 1j, "member .matrix/P. is complex"),
-    ("matrix/R0", lambda a: a * np.nan, "matrix/R0 has non-finite entries"),
+    ("matrix/R0", lambda a: np.full_like(a, np.nan), "matrix/R0 has non-finite entries"),
     ("matrix/S0", lambda a: a.ravel(), "matrix/S0 must be a square matrix"),
     ("system/K1", lambda a: a + 1j, "member .system/K1. is complex"),
     ("system/groups", lambda a: a[0], "system/groups must be 4 dimensions"),
-    ("exact_points", lambda a: a * np.inf, "exact_points has non-finite entries"),
+    ("exact_points", lambda a: np.full_like(a, np.inf), "exact_points has non-finite entries"),
 ])
 def test_a_tampered_network_certificate_file_is_refused_not_cast(tmp_path, key, change, match):
     """A complex P was cast to its real part and verified OK; NaN matrices raised raw
