@@ -192,3 +192,11 @@ def test_study_charts_are_drawn_by_plotting_and_refuse_bad_tables():
             for node in ast.walk(ast.parse(path.read_text())):
                 if isinstance(node, ast.ImportFrom):
                     assert other not in (node.module or "").split("."), (path.name, node.module)
+
+
+def test_a_snapshot_figure_of_too_many_instants_is_refused_before_drawing(ex2):
+    sim = ex2[-1] if isinstance(ex2, tuple) else ex2
+    t_end = float(np.asarray(sim.t)[-1])
+    with pytest.raises(PlotError, match="times has 101 instants; a snapshot figure draws at "
+                                        "most 100"):
+        sim.plot("snapshots", times=list(np.linspace(0, t_end, 101)))

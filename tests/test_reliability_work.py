@@ -368,3 +368,23 @@ def test_a_tampered_network_certificate_file_is_refused_not_cast(tmp_path, key, 
     np.savez(bad, **z)
     with pytest.raises(CertificateError, match=match):
         NetworkCertificate.load(bad)
+
+
+def test_brackets_refuse_periods_their_monodromy_cannot_hold():
+    from tvof_control.analysis.bracket import MAX_MONODROMY_STEPS
+
+    A = np.array([[-2.0, 0.0], [0.0, -0.9]])
+    Ad = np.array([[-1.0, 0.0], [-1.0, -1.0]])
+    with pytest.raises(LMIOptionError, match=f"steps per monodromy, above {MAX_MONODROMY_STEPS}"):
+        delay_bracket_system(A, Ad, 0.5, certified=1.0, periods=(1e300,), amplitudes=(1.0,),
+                             families=("sine",))
+
+
+def test_the_exact_sampling_bound_refuses_periods_that_overflow():
+    from tvof_control.analysis import max_sampling_period, sampled_spectral_radius
+
+    S = np.array([[0.5, 0.0], [0.0, -1.0]])          # exp(S T) overflows for T ~ 1500 s
+    with pytest.raises(ShapeError, match="overflows at the period"):
+        sampled_spectral_radius(S, np.eye(2), 1.0, 2000.0)
+    with pytest.raises(ShapeError, match=r"period_max must be a number of seconds in \(0, 1e"):
+        max_sampling_period(_S, 0.5 * np.eye(2), (0.5, 2.0), 0.1, period_max=1e300)

@@ -323,10 +323,21 @@ def _monodromy(A: np.ndarray, Ad: np.ndarray, tau: DelayWitness, steps: int) -> 
     return X[steps : steps + M + 1].reshape(D, D)
 
 
+#: Most steps of one monodromy (its matrix grows with the delay's steps, its cost with
+#: the period's): a longer period or a finer resolution is refused before allocating.
+MAX_MONODROMY_STEPS = 200_000
+
+
 def _steps(A: np.ndarray, Ad: np.ndarray, tau: DelayWitness, resolution: int) -> int:
     scale = max(np.abs(np.linalg.eigvals(A)).max(), np.abs(np.linalg.eigvals(Ad)).max(), 1e-12)
     h = min(max(tau.tau_high, 1e-9) / resolution, 0.25 / scale, tau.period / 16)
-    return max(16, int(math.ceil(tau.period / h)))
+    steps = tau.period / h
+    if not math.isfinite(steps) or steps > MAX_MONODROMY_STEPS:
+        raise LMIOptionError(
+            f"a delay signal of period {tau.period:g} s at resolution {resolution} needs "
+            f"{steps:.3g} steps per monodromy, above {MAX_MONODROMY_STEPS}; give shorter "
+            "periods (a few times the delay bound) or a coarser resolution")
+    return max(16, int(math.ceil(steps)))
 
 
 def floquet_multiplier(A: Any, Ad: Any, tau: DelayWitness, *, resolution: int = _RESOLUTION,

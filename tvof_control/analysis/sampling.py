@@ -66,6 +66,8 @@ _SCAN = 200
 #: longest constant delay of the exact map, in periods (its companion matrix has this
 #: many blocks)
 _MAX_DELAY_PERIODS = 1000
+#: Longest period the exact bound scans (seconds)
+_MAX_PERIOD = 1e6
 
 
 @dataclass(frozen=True)
@@ -196,7 +198,11 @@ def _gamma(S: np.ndarray, x: float) -> tuple[np.ndarray, np.ndarray]:
     M = np.zeros((2 * q, 2 * q))
     M[:q, :q] = S * x
     M[:q, q:] = np.eye(q) * x
-    E = sla.expm(M)
+    with np.errstate(over="ignore", invalid="ignore"):
+        E = sla.expm(M)
+    if not np.all(np.isfinite(E)):
+        raise ShapeError(f"the sampled error map overflows at the period {x:g} s "
+                         "(exp(S T) is not finite in floating point): give shorter periods")
     return E[:q, :q], E[:q, q:]
 
 
@@ -316,15 +322,16 @@ def max_sampling_period(S: Any, K1: Any = None, lambda_range: Sequence[float] | 
     K1 = finite_square(K1, "K1", S.shape[0], error=ShapeError)
     lo, hi = check_lambda_range(lambda_range)
     sigma, _ = check_delay_bounds(sigma, None, unknown_rate=True)
+    if period_max is not None and (
+            isinstance(period_max, bool) or not isinstance(period_max, (int, float))
+            or not math.isfinite(period_max) or not 0 < period_max <= _MAX_PERIOD):
+        raise ShapeError(f"period_max must be a number of seconds in (0, {_MAX_PERIOD:g}], "
+                         f"got {period_max!r}")
     res = max_certified_delay(S, K1, (lo, hi), None, method=method, order=order, tol=tol,
                               full_output=True, max_seconds=max_seconds)
     h = float(res.sigma)
     if period_max is None:
         period_max = max(20.0 * h, 1.0)
-    elif isinstance(period_max, bool) or not isinstance(period_max, (int, float)) \
-            or not math.isfinite(period_max) or period_max <= 0:
-        raise ShapeError(f"period_max must be a finite number of seconds > 0, got "
-                         f"{period_max!r}")
     lams = np.unique(np.concatenate([[lo, hi], np.linspace(lo, hi, N_LAMBDA)]))
     upper = _first_instability(S, K1, lams, float(period_max), (0.0, float(sigma)))
     return SampledMargin(max(h - sigma, 0.0), h, float(sigma), upper, method,

@@ -78,6 +78,9 @@ __all__ = [
     "default_snapshot_times",
 ]
 
+#: Most instants one snapshot figure draws.
+MAX_SNAPSHOTS = 100
+
 
 def _switching_of(obj: Any) -> Any:
     """The SwitchingSignal of a problem, design or scenario (or the signal itself)."""
@@ -360,6 +363,9 @@ def plot_snapshots(sim: Any, design_or_problem: Any, times: Any = None, ax: Any 
     Yc = ctx.combination(sim)
     comps, three_d = _snapshot_mode(p, leader_height, check_components(components, p))
     times = default_snapshot_times(sim) if times is None else check_times(times, t)
+    if times.size > MAX_SNAPSHOTS:
+        raise PlotError(f"times has {times.size} instants; a snapshot figure draws at most "
+                        f"{MAX_SNAPSHOTS} (one panel, or one overlay, each)")
     idx = _time_indices(t, times)
     K = idx.size
     overlay = ax is not None
