@@ -74,7 +74,7 @@ def test_huge_grids_refused_before_allocating_and_counted_in_python_ints(build):
     ({"seeds": [True]}, ["seeds[0]", "integer"]),
     ({"seeds": ["1"]}, ["seeds[0]", "integer"]),
     ({"seeds": 3}, ["seeds must be a list"]),
-    ({"seeds": [-1]}, ["seeds[0]", ">= 0"]),
+    ({"seeds": [-1]}, ["seeds[0]", "in 0..9223372036854775807, got -1"]),
     ({"sample_seed": 0.5}, ["sample_seed", "integer"]),
 ])
 def test_seeds_are_integers(build, kw, words):
@@ -656,3 +656,23 @@ def test_samplers_refuse_what_they_would_truncate_or_overflow(call, match):
         call()
     draws = LatinHypercube({"a": (0.0, 1.0)})(4, seed=0)
     assert len(draws) == 4 and all(0 <= d["a"] <= 1 for d in draws)
+
+
+_FILE_HEAD = 'name = "bad"\nscenario = "example1"\nmetrics = ["tracking_error_final"]\n'
+
+
+@pytest.mark.parametrize(("body", "match"), [
+    ('[set]\nt_final = nan\n[grid]\n"delay.tau" = [0.1]\n',
+     r"set\['t_final'\] = nan is not finite"),
+    ('[set]\n"delay.rate_bound" = 0.0\n[grid]\n"delay.tau" = [0.1, -0.1]\n'
+     '[derived]\n"delay.bound" = "{delay.tau}"\n',
+     r"grid\['delay.tau'\]\[1\] = -0.1: delay.bound: expected a number >= 0"),
+    ('[grid]\n"delay.tau" = [0.1]\n[[charts]]\nkind = "study"\n'
+     'metric = "tracking_error_final"\nx = "nope"\n',
+     r"charts\[0\].x = 'nope' is not a dimension of the study"),
+])
+def test_a_study_file_value_that_would_fail_every_point_fails_the_file(body, match):
+    """These were accepted, and then every point failed (naming an internal function, or
+    the derived key without the value the user wrote); a bad chart axis was accepted."""
+    with pytest.raises(StudyError, match=match):
+        read_study_file(_FILE_HEAD + body)

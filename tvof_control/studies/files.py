@@ -227,6 +227,18 @@ def _expression_leaves(parts: list[str], value: Any) -> Iterator[tuple[list[str]
         yield parts, value
 
 
+def _number_leaves(parts: list[str], value: Any) -> Iterator[tuple[list[str], float]]:
+    """The (path, value) float leaves of ``value`` set at ``parts``."""
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            yield from _number_leaves([*parts, str(k)], v)
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            yield from _number_leaves([*parts, str(i)], v)
+    elif isinstance(value, (float, np.floating)):
+        yield parts, float(value)
+
+
 def _probe_horizon(base: Mapping[str, Any], grid: Mapping[str, Sequence[Any]] | None) -> float:
     """The longest t_final of the study (0: unknown) for probing expressions."""
     cands = [base.get("t_final")] + list((grid or {}).get("t_final", []))
@@ -325,6 +337,12 @@ class ScenarioFile:
             A value that is not an expression of the grammar (the message names the
             table and key, the value's position and what the grammar allows).
         """
+        for key, v in self.set.items():
+            for path, x in _number_leaves(key.split("."), v):
+                if not math.isfinite(x):
+                    raise StudyError(f"set[{key!r}]" + (f" ({'.'.join(path)})" if
+                                     ".".join(path) != key else "") + f" = {x!r} is not "
+                                     "finite; scenario numbers are finite")
         t_final = _probe_horizon(self._base, grid)
         tables: list[tuple[str, Mapping[str, Any]]] = [("set", {k: [v] for k, v in
                                                                 self.set.items()})]
@@ -564,7 +582,8 @@ def read_study_file(path_or_text: str | Path) -> StudyFile:
     sample_kw, sampled = _study_samples(doc.get("samples"), where)
     derived = tables["derived"]
     _check_space_keys(grid, sampled, derived, where)
-    charts = _study_charts(doc.get("charts", []), metrics, where)
+    charts = _study_charts(doc.get("charts", []), metrics, where,
+                           [*grid, *sampled, "seed"])
     try:
         build = ScenarioFile(doc["scenario"], set=tables["set"], derived=derived,
                              random=tables["random"], base_dir=base)
@@ -688,7 +707,8 @@ def _check_space_keys(grid: dict[str, Any], sampled: list[str], derived: dict[st
         raise _fail(where, f"[derived] uses {sorted(unknown)}, which are not grid or sample keys")
 
 
-def _study_charts(charts: Any, metrics: list[str], where: str) -> list[dict[str, Any]]:
+def _study_charts(charts: Any, metrics: list[str], where: str,
+                  axes: Sequence[str] = ()) -> list[dict[str, Any]]:
     """Step 7: the [[charts]] tables, each of a known kind and one of the study's metrics."""
     if not isinstance(charts, list) or not all(isinstance(c, dict) for c in charts):
         raise _fail(where, "[[charts]] must be an array of tables")
@@ -701,17 +721,38 @@ def _study_charts(charts: Any, metrics: list[str], where: str) -> list[dict[str,
             raise _fail(where, f"charts[{j}].kind must be stability, study or monte_carlo")
         if c.get("metric") not in metrics:
             raise _fail(where, f"charts[{j}].metric must be one of the study's metrics")
+        for axis in ("x", "y"):
+            if axis in c and c[axis] not in axes:
+                raise _fail(where, f"charts[{j}].{axis} = {c[axis]!r} is not a dimension of the "
+                            f"study (grid or sampled keys: {', '.join(axes) or 'none'})")
     return charts
 
 
+#: Values of each grid axis loaded as scenarios when a study file is read (all of them on
+#: an axis of at most this many, else the first ones).
+CHECKED_AXIS_VALUES = 32
+
+
 def _check_first_point(study: Any, build: Any, where: str) -> None:
-    """Step 8: fail early on a key that does not fit the scenario (the space's first point)."""
-    if study.n_points:
-        params, _ = study.point(0)
-        try:
-            build.document(params)
-        except (StudyError, TVOFError) as exc:
-            raise _fail(where, str(exc)) from None
+    """Step 8: fail early on a value that does not fit the scenario: the first point is
+    loaded as a scenario (the [set] overrides included), then every value of each grid
+    axis (up to CHECKED_AXIS_VALUES) with the first point's other values, so that a bad
+    value fails the file naming the key and value the user wrote."""
+    if not study.n_points:
+        return
+    params, seed = study.point(0)
+    try:
+        build(params, seed)
+    except (StudyError, TVOFError) as exc:
+        raise _fail(where, f"the first point {params}: {exc}") from None
+    for key, values in study.grid.items():
+        for i, v in enumerate(values[:CHECKED_AXIS_VALUES]):
+            if i == 0:
+                continue                      # the first point's value: checked above
+            try:
+                build({**params, key: v}, seed)
+            except (StudyError, TVOFError) as exc:
+                raise _fail(where, f"grid[{key!r}][{i}] = {v!r}: {exc}") from None
 
 
 def load_study(path_or_text: str | Path) -> Any:
