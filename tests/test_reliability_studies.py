@@ -676,3 +676,29 @@ def test_a_study_file_value_that_would_fail_every_point_fails_the_file(body, mat
     the derived key without the value the user wrote); a bad chart axis was accepted."""
     with pytest.raises(StudyError, match=match):
         read_study_file(_FILE_HEAD + body)
+
+
+@pytest.mark.parametrize(("key", "value", "match"), [
+    ("layout", None, "attribute 'layout' is malformed"),
+    ("layout", {"x": 1}, "attribute 'layout' is malformed"),
+    ("columns", [1], "attribute 'columns' is malformed"),
+    ("tvof_control.study-store/creating", True, "the store was never completed"),
+    ("definition", "zz", "'definition' does not match its 'definition_hash'"),
+    ("definition_hash", "00", "'definition' does not match its 'definition_hash'"),
+    ("toolbox_version", 1e30, "'toolbox_version' must be text"),
+])
+def test_open_study_checks_the_store_attributes(build, tmp_path, key, value, match):
+    """A tampered attribute raised TypeError / KeyError, or was read silently."""
+    import json
+
+    from tvof_control.studies import open_study
+
+    store = tmp_path / "s"
+    small(build).run(store=store)
+    assert (open_study(store)["status"].values == "ok").all()
+    meta = json.loads((store / "zarr.json").read_text())
+    assert key in meta["attributes"]
+    meta["attributes"][key] = value
+    (store / "zarr.json").write_text(json.dumps(meta))
+    with pytest.raises(StudyStoreError, match=match):
+        open_study(store)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import inspect
 import itertools
+import json
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -40,6 +41,7 @@ from ._worker import (
 from .errors import StudyError, StudyInterrupted, StudyStoreError
 from .metrics import METRICS, Metric, history_times, resolve_metrics
 from .store import FORMAT, StudyStore, _local_path, _zarr
+from .store_safety import CREATING
 from .validation import (
     MAX_POINTS,
     RESERVED_NAMES,
@@ -964,7 +966,47 @@ def open_study(store: Any) -> Any:
         raise StudyStoreError(f"{store}: cannot open as a zarr store ({exc})") from None
     if attrs.get("format") != FORMAT:
         raise StudyStoreError(f"{store}: not a tvof_control study store")
-    layout, columns = attrs["layout"], attrs["columns"]
-    st = StudyStore(g, columns, int(np.prod(layout["shape"], dtype=np.int64)))
-    return assemble(layout, attrs["definition"], attrs["definition_hash"],
-                    attrs["toolbox_version"], st.load(), columns)
+    layout, columns = _checked_attributes(attrs, store)
+    try:
+        st = StudyStore(g, columns, int(np.prod(layout["shape"], dtype=np.int64)))
+        return assemble(layout, attrs["definition"], attrs["definition_hash"],
+                        attrs["toolbox_version"], st.load(), columns)
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise StudyStoreError(f"{store}: the store's layout does not fit its arrays "
+                              f"({type(exc).__name__}: {exc}); a damaged or altered store") \
+            from None
+
+
+def _checked_attributes(attrs: Mapping[str, Any], store: Any) -> tuple[dict[str, Any], list[str]]:
+    """The attributes :func:`open_study` reads, checked against what :meth:`Study.run`
+    writes: a store still marked as being created, a definition that no longer matches
+    its hash, or a malformed layout is a StudyStoreError naming the attribute."""
+    if CREATING in attrs and attrs[CREATING] is not False:  # older stores have no marker
+        raise StudyStoreError(f"{store}: the store was never completed (attribute {CREATING!r} "
+                              f"is {attrs.get(CREATING)!r}); run the study again to recreate it")
+    definition, hash_ = attrs.get("definition"), attrs.get("definition_hash")
+    if not isinstance(definition, str) or not isinstance(hash_, str):
+        raise StudyStoreError(f"{store}: attributes 'definition' and 'definition_hash' must be "
+                              "text (a damaged or altered store)")
+    try:
+        same = definition_hash(json.loads(definition)) == hash_
+    except (ValueError, TypeError, StudyError):
+        same = False
+    if not same:
+        raise StudyStoreError(f"{store}: attribute 'definition' does not match its "
+                              "'definition_hash' (a damaged or altered store)")
+    if not isinstance(attrs.get("toolbox_version"), str):
+        raise StudyStoreError(f"{store}: attribute 'toolbox_version' must be text")
+    layout, columns = attrs.get("layout"), attrs.get("columns")
+    shape = layout.get("shape") if isinstance(layout, Mapping) else None
+    if not isinstance(layout, Mapping) or not isinstance(shape, list) or not all(
+            isinstance(n, int) and not isinstance(n, bool) and 0 <= n <= MAX_POINTS
+            for n in shape) or not isinstance(layout.get("dims"), list) \
+            or len(layout["dims"]) != len(shape):
+        raise StudyStoreError(f"{store}: attribute 'layout' is malformed (a damaged or altered "
+                              "store)")
+    if not isinstance(columns, list) or not all(isinstance(c, str) for c in columns) \
+            or "wall_time" not in columns:
+        raise StudyStoreError(f"{store}: attribute 'columns' is malformed (a damaged or "
+                              "altered store)")
+    return dict(layout), list(columns)
