@@ -490,10 +490,11 @@ _LIMIT_MEANING = {
 
 
 def gen_scenario_limits() -> str:
-    """The size limits ``LIMITS`` of :mod:`tvof_control.io.scenario`."""
+    """The size limits ``LIMITS`` of :mod:`tvof_control.io.scenario` (defined in
+    :mod:`tvof_control.io.scenario_fields`)."""
     from tvof_control.io import scenario as sc
 
-    comments = _dict_comments("tvof_control.io.scenario", "LIMITS")
+    comments = _dict_comments("tvof_control.io.scenario_fields", "LIMITS")
     rows = []
     for k, v in sc.LIMITS.items():
         meaning = _LIMIT_MEANING.get(k) or _rst_escape(comments.get(k, ""))

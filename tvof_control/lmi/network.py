@@ -69,7 +69,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..errors import DelayError, LMIError, LMISizeError, ShapeError
+from ..errors import LMIError, LMISizeError, ShapeError
 from ..spectral import UnstableAtZeroDelayError, group_delay_margin, group_spectral_abscissa
 from ..spectral.limits import check_delays
 from .blocks import RTOL
@@ -749,11 +749,7 @@ def certify_network(
     S = check_square(S, "S")
     K1 = check_square(K1, "K1", S.shape[0])
     Ls = _check_topologies(topologies_groups)
-    sig, dl = _check_groups_delays(sigmas, deltas, Ls.shape[1])
-    if not np.any(sig > 0):
-        raise DelayError("every delay bound is 0: there is no delay to certify (the delay-free "
-                         "error is stable iff its exact roots are, see network_stability); give "
-                         "a positive bound for at least one delay group")
+    sig, dl = _check_groups_delays(sigmas, deltas, Ls.shape[1], certify=True)
     labels = _labels(topology_labels, Ls.shape[0])
     tried: list[tuple[str, float, float]] = []
     act = _active_groups(sig)

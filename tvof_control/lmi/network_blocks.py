@@ -9,7 +9,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..errors import LMIError, ShapeError
+from ..errors import DelayError, LMIError, ShapeError
 from ..utils.time_limit import check_time
 from .blocks import sym
 from .certificate import finite_square
@@ -161,7 +161,18 @@ def _as_list(v: Any, name: str) -> list[Any]:
     return out
 
 
-def _check_groups_delays(sigmas: Any, deltas: Any, G: int):
+def _check_groups_delays(sigmas: Any, deltas: Any, G: int, certify: bool = False):
+    """The per-group bounds (sigmas, deltas), each checked and named by its group;
+    ``certify``: at least one bound must be positive (there is a delay to certify)."""
+    sig, dl = _groups_delays(sigmas, deltas, G)
+    if certify and not np.any(sig > 0):
+        raise DelayError("every delay bound is 0: there is no delay to certify (the delay-free "
+                         "error is stable iff its exact roots are, see network_stability); give "
+                         "a positive bound for at least one delay group")
+    return sig, dl
+
+
+def _groups_delays(sigmas: Any, deltas: Any, G: int):
     sig = _as_list(sigmas, "sigmas")
     if len(sig) != G:
         raise ShapeError(f"sigmas must hold one bound per delay group ({G}), got {len(sig)}")

@@ -10,7 +10,7 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..errors import DelayError, LMIInfeasibleError, LMISizeError
+from ..errors import LMIInfeasibleError, LMISizeError
 from ..spectral import UnstableAtZeroDelayError, group_delay_margin
 from ..utils.time_limit import report_progress
 from .blocks import RTOL
@@ -413,11 +413,7 @@ def network_observer_gain(
     solver = _check_solver(solver)
     S = check_square(S, "S")
     Ls = _check_topologies(topologies_groups)
-    sig, dl = _check_groups_delays(sigmas, deltas, Ls.shape[1])
-    if not np.any(sig > 0):
-        raise DelayError("every delay bound is 0: there is no delay to certify (the delay-free "
-                         "error is stable iff its exact roots are, see network_stability); give "
-                         "a positive bound for at least one delay group")
+    sig, dl = _check_groups_delays(sigmas, deltas, Ls.shape[1], certify=True)
     labels = _labels(topology_labels, Ls.shape[0])
     gain_bound = check_number(gain_bound, "gain_bound", positive=True)
     exact_check = check_flag(exact_check, "exact_check")
