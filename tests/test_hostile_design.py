@@ -324,7 +324,11 @@ class TestWrongTypes:
         # the problem -- a file's problem has its own topologies)
         assert set(names) - {"laplacians", "dwell"} <= set(scenario._LMI_OPTIONS)
         assert set(NETWORK_ONLY_LMI_OPTIONS) <= set(scenario._LMI_OPTIONS)
-        assert set(scenario._LMI_OPTIONS) - set(names) <= {"order", *NETWORK_ONLY_LMI_OPTIONS}
+        # and the time limit of the whole synthesis (a run option; progress, a callable,
+        # cannot be written in a file)
+        assert set(scenario._LMI_OPTIONS) - set(names) <= {"order", *NETWORK_ONLY_LMI_OPTIONS,
+                                                           "max_seconds"}
+        assert "progress" not in scenario._LMI_OPTIONS
 
     @pytest.mark.parametrize("window, msg", [
         ((0.0, 5.0, 10.0), r"^feasibility_window must be a pair \(t_start, t_end\) of finite "

@@ -69,3 +69,28 @@ def test_structure_on_a_paper_class_file_is_refused(tmp_path):
                        r"problem \(undirected topologies, one delay\) uses "
                        r"tvof_control\.lmi\.observer_gain"):
         load_scenario(str(path))
+
+
+@pytest.mark.parametrize(("extra", "expect"), [
+    ('merge_groups = "auto"\nmax_seconds = 120', {"merge_groups": "auto", "max_seconds": 120.0}),
+    ("merge_groups = [[0], [1]]", {"merge_groups": [[0], [1]]}),
+    ("merge_groups = 2", {"merge_groups": 2}),
+])
+def test_design_lmi_takes_merge_groups_and_max_seconds(extra, expect):
+    text = re.sub(r"^K1 = \[\[.*?\]\]\n", 'K1 = "lmi"\n', data_path("directed_example")
+                  .read_text(), flags=re.M | re.S)
+    sc = load_scenario(text + "\n[design.lmi]\n" + extra + "\n")
+    assert sc.design_options["lmi_options"] == expect
+
+
+@pytest.mark.parametrize(("extra", "match"), [
+    ('merge_groups = "x"', r'design.lmi.merge_groups: expected "auto"'),
+    ("merge_groups = 0", "design.lmi.merge_groups"),
+    ("merge_groups = [[0], [-1]]", r"design.lmi.merge_groups\[1\]\[0\]"),
+    ("max_seconds = -1", "design.lmi.max_seconds: expected a positive number"),
+])
+def test_design_lmi_refuses_bad_merge_groups_and_max_seconds(extra, match):
+    text = re.sub(r"^K1 = \[\[.*?\]\]\n", 'K1 = "lmi"\n', data_path("directed_example")
+                  .read_text(), flags=re.M | re.S)
+    with pytest.raises(ScenarioError, match=match):
+        load_scenario(text + "\n[design.lmi]\n" + extra + "\n")

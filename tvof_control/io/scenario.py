@@ -149,7 +149,8 @@ __all__ = ["FileScenario", "load_scenario", "dump_scenario", "data_path", "LIMIT
 # Horizon of the delay-bound check at load time (the simulator re-checks its own horizon).
 _DELAY_CHECK_HORIZON = 1000.0
 _LMI_OPTIONS = ("method", "objective", "order", "alpha", "gain_bound", "eps_grid",
-                "certify_method", "tol", "solver", "switching", "pieces", "structure")
+                "certify_method", "tol", "solver", "switching", "pieces", "structure",
+                "merge_groups", "max_seconds")
 
 
 def data_path(name: str) -> pathlib.Path:
@@ -730,11 +731,29 @@ def _design_options(doc: dict[str, Any], problem: TVOFProblem
                                    for k, x in enumerate(_list(v, p, limit=100)))
             elif key == "structure":
                 lopts[key] = _lmi_structure(v, p, problem)
+            elif key == "merge_groups":
+                lopts[key] = _merge_groups(v, p)
+            elif key == "max_seconds":
+                lopts[key] = _real(v, p, positive=True)
             else:
                 lopts[key] = _real(v, p, nonnegative=True)
         opts["lmi_options"] = lopts
     opts.update(_observer_options(sec, problem))
     return opts, K1_mat, K2_mats
+
+
+def _merge_groups(v: Any, path: str) -> Any:
+    """``merge_groups``: "auto", a number of groups K >= 1, or a partition of the 0-based
+    delay-group indices (a list of lists); LMIOptions checks it further."""
+    if isinstance(v, str):
+        if v != "auto":
+            raise _fail(path, f'expected "auto", a number of groups or a partition, got {v!r}')
+        return v
+    if isinstance(v, list):
+        return [[_int(i, f"{path}[{a}][{b}]", 0, LIMITS["agents"] ** 2)
+                 for b, i in enumerate(_list(part, f"{path}[{a}]", limit=LIMITS["edges"]))]
+                for a, part in enumerate(_list(v, path, limit=LIMITS["edges"]))]
+    return _int(v, path, 1, LIMITS["edges"])
 
 
 def _lmi_structure(v: Any, path: str, problem: TVOFProblem) -> Any:
