@@ -200,3 +200,9 @@ def test_a_snapshot_figure_of_too_many_instants_is_refused_before_drawing(ex2):
     with pytest.raises(PlotError, match="times has 101 instants; a snapshot figure draws at "
                                         "most 100"):
         sim.plot("snapshots", times=list(np.linspace(0, t_end, 101)))
+
+
+def test_a_snapshot_instant_given_twice_is_refused(ex2):
+    _, sim = ex2
+    with pytest.raises(PlotError, match="times lists an instant twice"):
+        sim.plot("snapshots", times=[1.0, 1.0])

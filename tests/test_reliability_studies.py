@@ -702,3 +702,10 @@ def test_open_study_checks_the_store_attributes(build, tmp_path, key, value, mat
     (store / "zarr.json").write_text(json.dumps(meta))
     with pytest.raises(StudyStoreError, match=match):
         open_study(store)
+
+
+def test_grid_axes_of_booleans_and_numbers_and_huge_batches_are_refused(build):
+    with pytest.raises(StudyError, match="mixes booleans and numbers"):
+        Study(_ex1, grid={"a": [True, 1]})
+    with pytest.raises(StudyError, match="batch_size must be an integer in 1..10000000"):
+        small(build).run(batch_size=10**18)

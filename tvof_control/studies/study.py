@@ -505,7 +505,7 @@ class Study:
         retry_failed = check_flag(retry_failed, "retry_failed")
         progress = check_flag(progress, "progress")
         if batch_size is not None:
-            batch_size = check_count(batch_size, "batch_size", minimum=1)
+            batch_size = check_count(batch_size, "batch_size", minimum=1, maximum=MAX_POINTS)
         n = self.n_points
         columns = [m.name for m in self.metrics] + ["wall_time"]
         state = {"status": np.zeros(n, dtype=np.int8),

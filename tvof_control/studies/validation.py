@@ -135,6 +135,10 @@ def check_grid(grid: Any) -> dict[str, list[Any]]:
                 raise StudyError(f"grid[{k!r}][{j}] = {v!r} is not finite; grid numbers must "
                                  "be finite")
             key = _value_key(v)
+            if key[0] == "b" and any(k[0] == "n" for k in seen) or \
+                    key[0] == "n" and any(k[0] == "b" for k in seen):
+                raise StudyError(f"grid[{k!r}] mixes booleans and numbers ({v!r} at position "
+                                 f"{j}): give one kind per axis (True would equal 1)")
             if key in seen:
                 raise StudyError(f"grid[{k!r}] lists a value twice: {seen[key]!r} and {v!r} "
                                  f"(positions {list(vals).index(seen[key])} and {j}; equal "
