@@ -144,8 +144,8 @@ def test_build_signature_checked(build):
 
 
 @pytest.mark.parametrize(("kw", "words"), [
-    ({"batch_size": 0}, ["batch_size", ">= 1"]),
-    ({"batch_size": -1}, ["batch_size", ">= 1"]),
+    ({"batch_size": 0}, ["batch_size", "in 1..10000000, got 0"]),
+    ({"batch_size": -1}, ["batch_size", "in 1..10000000, got -1"]),
     ({"batch_size": 1.5}, ["batch_size", "integer"]),
     ({"overwrite": "no"}, ["overwrite must be True or False"]),
     ({"retry_failed": 1}, ["retry_failed must be True or False"]),
