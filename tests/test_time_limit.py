@@ -64,17 +64,29 @@ def test_network_synthesis_reports_and_stops_at_the_limit():
                   lmi_options={"max_seconds": 0.2, "progress": _sleepy(0.3)})
 
 
-def test_the_interior_point_checks_the_deadline_at_every_iteration():
+@pytest.mark.parametrize("solver", ["sparse", "dense"])
+def test_the_interior_point_checks_the_deadline_at_every_iteration(solver):
+    """Both interior points: the sparse one the network LMI solves with, and the dense
+    one kept as the tests' reference."""
     pytest.importorskip("cvxopt")
+    import scipy.sparse as sps
+
     from tvof_control.lmi.network_blocks import _ipm_max_t
+    from tvof_control.lmi.network_ipm import ipm_max_t_sparse
 
     # maximize t s.t. diag(1, 2) + x A - t I >= 0: an ordinary small LMI
-    blocks = [(np.diag([1.0, 2.0]), np.array([[[1.0, 0.0], [0.0, -1.0]]]), 1.0)]
-    x, t, status, _ = _ipm_max_t(blocks)
+    A = np.array([[1.0, 0.0], [0.0, -1.0]])
+    if solver == "sparse":
+        blocks = [(np.diag([1.0, 2.0]), sps.csr_array(A.reshape(1, -1)), 1.0)]
+        run = ipm_max_t_sparse
+    else:
+        blocks = [(np.diag([1.0, 2.0]), A[None], 1.0)]
+        run = _ipm_max_t
+    x, t, status, _ = run(blocks)
     assert status == "optimal" and abs(t - 1.5) < 1e-6      # x = 0.5: both eigenvalues 1.5
     with time_limit(0.01), pytest.raises(LMITimeLimitError, match="interior point"):
         time.sleep(0.02)
-        _ipm_max_t(blocks)
+        run(blocks)
 
 
 def test_cvxpy_solves_check_the_deadline_and_get_the_remaining_time():

@@ -45,6 +45,8 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sps
 
+from ..utils.time_limit import check_time
+
 # The helpers below are internal to this package (used by network.py and
 # network_synthesis.py, documented here), not part of the user API.
 __all__: list[str] = []
@@ -192,6 +194,7 @@ def ipm_max_t_sparse(blocks, *, options: dict | None = None):
     c[-1] = -1.0
 
     def kktsolver(W):
+        check_time("the interior point (network LMI)")  # once per iteration
         rti = [np.array(r) for r in W["rti"]]
         H = np.zeros((m + 1, m + 1))
         for st, R in zip(stacked, rti, strict=True):
