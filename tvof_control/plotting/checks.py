@@ -116,8 +116,10 @@ def check_real(value: Any, name: str, *, allow_none: bool = True) -> float | Non
     return real_number(value, name, error=PlotError, messages={"type": says, "finite": says})
 
 
-def check_times(times: Any, t: np.ndarray, name: str = "times") -> np.ndarray | None:
-    """Instants inside the simulated horizon ``[t[0], t[-1]]``: real, finite, at least one.
+def check_times(times: Any, t: np.ndarray, name: str = "times", *, distinct: bool = False,
+                at_most: int | None = None) -> np.ndarray | None:
+    """Instants inside the simulated horizon ``[t[0], t[-1]]``: real, finite, at least one
+    (``distinct``: none twice; ``at_most``: at most that many).
 
     Examples
     --------
@@ -144,6 +146,12 @@ def check_times(times: Any, t: np.ndarray, name: str = "times") -> np.ndarray | 
     if out.size:
         raise PlotError(f"{name}: {out[0]:g} s lies outside the simulated horizon "
                         f"[{lo:g}, {hi:g}] s")
+    if distinct and np.unique(arr).size != arr.size:
+        raise PlotError(f"{name} lists an instant twice ({arr.tolist()}); each snapshot "
+                        "instant is drawn once")
+    if at_most is not None and arr.size > at_most:
+        raise PlotError(f"{name} has {arr.size} instants; a snapshot figure draws at most "
+                        f"{at_most} (one panel, or one overlay, each)")
     return arr
 
 

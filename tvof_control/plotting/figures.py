@@ -362,13 +362,8 @@ def plot_snapshots(sim: Any, design_or_problem: Any, times: Any = None, ax: Any 
     YL = ctx.leader_outputs(sim)
     Yc = ctx.combination(sim)
     comps, three_d = _snapshot_mode(p, leader_height, check_components(components, p))
-    times = default_snapshot_times(sim) if times is None else check_times(times, t)
-    if np.unique(times).size != times.size:
-        raise PlotError(f"times lists an instant twice ({times.tolist()}); each snapshot "
-                        "instant is drawn once")
-    if times.size > MAX_SNAPSHOTS:
-        raise PlotError(f"times has {times.size} instants; a snapshot figure draws at most "
-                        f"{MAX_SNAPSHOTS} (one panel, or one overlay, each)")
+    times = (default_snapshot_times(sim) if times is None
+             else check_times(times, t, distinct=True, at_most=MAX_SNAPSHOTS))
     idx = _time_indices(t, times)
     K = idx.size
     overlay = ax is not None
